@@ -1,0 +1,1 @@
+"""clothnav diagrams."""

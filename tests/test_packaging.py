@@ -1,0 +1,34 @@
+"""The four packages import, and the dependency direction of DESIGN.md holds."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+# package -> packages it must not import
+FORBIDDEN = {
+    "systems": {"diagrams", "training"},
+    "models": {"diagrams", "training", "systems"},
+    "training": {"diagrams"},
+}
+
+
+@pytest.mark.parametrize("package", ["systems", "diagrams", "models", "training"])
+def test_package_imports(package):
+    __import__(package)
+
+
+@pytest.mark.parametrize("package", sorted(FORBIDDEN))
+def test_dependencies_point_one_way(package):
+    offenders = []
+    for path in (REPO_ROOT / package).rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            offenders += [f"{path}: {n}" for n in names if n.split(".")[0] in FORBIDDEN[package]]
+    assert not offenders, offenders
