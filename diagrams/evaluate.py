@@ -1,0 +1,152 @@
+"""Batch evaluation: the paper's Table I and its friction sweep, in parallel and resumable.
+
+    python diagrams/evaluate.py --tasks tube,jacket,shorts,tshirt \
+        --controllers haptic,linear,penalty --trials 100 --workers 2 --seed 0 \
+        --out results/table1
+    python diagrams/evaluate.py --friction-sweep --trials 25 --out results/friction
+
+Each finished trial is appended to `OUT/trials.jsonl` at once; rerunning the same
+command skips the trials already there (and only rewrites the reports when all are).
+At the end: `OUT/summary.json`, `OUT/table.md` and, for a sweep, one PNG per task.
+A sweep (`--friction-sweep`, or any `--frictions`) defaults to the tube task, 25
+trials and 26 frictions evenly spaced over [0, 1]; Table I to the four tasks, 100
+trials and each scenario's own friction (0.2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from diagrams.batch import (
+    BACKENDS,
+    BatchError,
+    TrialSpec,
+    make_specs,
+    parse_frictions,
+    run_batch,
+    run_dressing_trial,
+)
+from diagrams.report import write_reports
+
+TABLE1_TASKS = ("tube", "jacket", "shorts", "tshirt")
+SWEEP_TASKS = ("tube",)
+TABLE1_TRIALS = 100
+SWEEP_TRIALS = 25
+# The paper samples 26 frictions "uniformly" without giving the range; [0, 1] contains
+# Table I's 0.2 and the 0.4-1.0 of the author's later cloth experiments.
+SWEEP_FRICTIONS = "0:1:26"
+
+
+def evaluate(
+    specs: Sequence[TrialSpec],
+    out_dir: Path | str,
+    *,
+    sweep: bool,
+    config: dict,
+    trial_fn: Callable[[TrialSpec], dict] = run_dressing_trial,
+    workers: int = 2,
+    backend: str = "local",
+    address: str | None = None,
+    trial_timeout: float = 300.0,
+    progress: bool = True,
+) -> dict:
+    """Run the batch (see `diagrams.batch.run_batch`) and write its reports; the summary,
+    with `wall_seconds` [s] of this invocation."""
+    start = time.perf_counter()
+    records = run_batch(
+        specs,
+        out_dir,
+        trial_fn=trial_fn,
+        workers=workers,
+        backend=backend,
+        address=address,
+        trial_timeout=trial_timeout,
+        progress=progress,
+    )
+    summary = write_reports(records, out_dir, sweep=sweep, config=config)
+    summary["wall_seconds"] = time.perf_counter() - start
+    return summary
+
+
+def _names(text: str) -> list[str]:
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description="Run the dressing trials of Table I or of the friction sweep in parallel.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--tasks", help="comma-separated tasks (default: by mode, see above)")
+    parser.add_argument("--controllers", default="haptic,linear,penalty")
+    parser.add_argument("--trials", type=int, help="trials per cell (default: 100; sweep 25)")
+    parser.add_argument("--workers", type=int, default=2, help="parallel trials")
+    parser.add_argument("--seed", type=int, default=0, help="batch seed (per-trial seeds derive)")
+    parser.add_argument("--out", type=Path, help="output directory (default: results/<mode>)")
+    parser.add_argument("--friction-sweep", action="store_true", help="the paper's friction figure")
+    parser.add_argument(
+        "--frictions",
+        help=f"list a,b,c or start:stop:count (implies a sweep; default {SWEEP_FRICTIONS})",
+    )
+    parser.add_argument("--backend", choices=BACKENDS, default="local")
+    parser.add_argument("--address", help="Ray cluster address (default: a local cluster)")
+    parser.add_argument("--json", action="store_true", help="print the summary as one line")
+    parser.add_argument(
+        "--trial-timeout", type=float, default=300.0, help="wall-clock limit of one trial [s]"
+    )
+    args = parser.parse_args(argv)
+
+    from diagrams.scenarios import CONTROLLERS, known_tasks
+
+    sweep = args.friction_sweep or args.frictions is not None
+    tasks = _names(args.tasks) if args.tasks else list(SWEEP_TASKS if sweep else TABLE1_TASKS)
+    controllers = _names(args.controllers)
+    trials = args.trials if args.trials is not None else (SWEEP_TRIALS if sweep else TABLE1_TRIALS)
+    out = args.out or Path("results") / ("friction" if sweep else "table1")
+    unknown_tasks = [task for task in tasks if task not in known_tasks()]
+    if unknown_tasks:
+        parser.error(f"unknown tasks {unknown_tasks}; known: {', '.join(known_tasks())}")
+    unknown_controllers = [name for name in controllers if name not in CONTROLLERS]
+    if unknown_controllers:
+        parser.error(f"unknown controllers {unknown_controllers}; known: {', '.join(CONTROLLERS)}")
+    if args.address is not None and args.backend != "ray":
+        parser.error("--address needs --backend ray")
+    try:
+        frictions = parse_frictions(args.frictions or SWEEP_FRICTIONS) if sweep else [None]
+        specs = make_specs(tasks, controllers, trials, args.seed, frictions)
+        config = {
+            "tasks": tasks,
+            "controllers": controllers,
+            "trials": trials,
+            "seed": args.seed,
+            "frictions": frictions if sweep else None,
+            "backend": args.backend,
+            "workers": args.workers,
+            "trial_timeout": args.trial_timeout,
+        }
+        summary = evaluate(
+            specs,
+            out,
+            sweep=sweep,
+            config=config,
+            workers=args.workers,
+            backend=args.backend,
+            address=args.address,
+            trial_timeout=args.trial_timeout,
+        )
+    except BatchError as error:
+        parser.error(str(error))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"wrote {out / 'trials.jsonl'}, {out / 'summary.json'}, {out / 'table.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,342 @@
+"""Reports of a batch: Wilson intervals, `summary.json`, `table.md` and the friction plot.
+
+`table.md` follows the layout of Table I of the paper (success rate SR and time to
+completion TC per task and controller) with a Wilson 95% score interval on each SR, the
+count of each failure cause, and the paper's own figures beside ours. A friction sweep
+gets a table per task (SR against friction) and a PNG of SR against friction for the
+controllers, with the outcome fractions (success, timeout, torn, ...) stacked below.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+SUMMARY_FILE = "summary.json"
+TABLE_FILE = "table.md"
+Z_95 = 1.959963984540054  # two-sided 95% quantile of the standard normal
+CONTROLLER_NAMES = {"haptic": "Proposed", "linear": "Baseline 1", "penalty": "Baseline 2"}
+TASK_NAMES = {"tube": "Cloth Tube", "jacket": "Jacket", "shorts": "Shorts", "tshirt": "T-shirt"}
+# Failure causes in the order they are reported: the trial monitor's, then the batch's own.
+FAILURE_CAUSES = ("torn", "timeout", "unstable", "error", "hang")
+# Table I of the paper (friction 0.2, 100 trials per cell): (SR [-], TC [s] or None).
+PAPER_TABLE1 = {
+    ("tube", "haptic"): (1.00, 4.43),
+    ("jacket", "haptic"): (1.00, 6.30),
+    ("shorts", "haptic"): (0.96, 6.52),
+    ("tshirt", "haptic"): (0.92, 8.87),
+    ("tube", "linear"): (1.00, 4.32),
+    ("jacket", "linear"): (0.17, 6.42),
+    ("shorts", "linear"): (0.00, None),
+    ("tshirt", "linear"): (0.00, None),
+    ("tube", "penalty"): (0.32, 5.52),
+    ("jacket", "penalty"): (0.86, 6.55),
+    ("shorts", "penalty"): (0.91, 6.49),
+    ("tshirt", "penalty"): (0.00, None),
+}
+_OUTCOME_COLOURS = {
+    "success": "#2ca02c",
+    "timeout": "#ff7f0e",
+    "torn": "#d62728",
+    "unstable": "#9467bd",
+    "error": "#7f7f7f",
+    "hang": "#bcbd22",
+}
+_CONTROLLER_STYLES = {
+    "haptic": ("#1f77b4", "o"),
+    "linear": ("#d62728", "s"),
+    "penalty": ("#2ca02c", "^"),
+}
+
+
+def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95% for the default z).
+
+    centre = (p + z^2 / 2n) / (1 + z^2 / n), half width = z sqrt(p (1 - p) / n + z^2 / 4n^2)
+    / (1 + z^2 / n), with p = successes / trials.
+    """
+    if trials <= 0 or not 0 <= successes <= trials:
+        raise ValueError(f"need 0 <= successes <= trials and trials > 0, got {successes}/{trials}")
+    p = successes / trials
+    denominator = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denominator
+    half_width = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    return max(0.0, centre - half_width), min(1.0, centre + half_width)
+
+
+def summarize_cell(records: Sequence[dict]) -> dict:
+    """SR with its Wilson 95% interval, TC over the successes [s], failure counts."""
+    successes = [record for record in records if record["success"]]
+    times = [record["time_to_completion"] for record in successes]
+    failures = {cause: 0 for cause in FAILURE_CAUSES}
+    for record in records:
+        if not record["success"]:
+            cause = record["failure"] or "unlabelled"
+            failures[cause] = failures.get(cause, 0) + 1
+    forces = [
+        record["max_normalized_force"]
+        for record in records
+        if record["max_normalized_force"] is not None
+    ]
+    low, high = wilson_interval(len(successes), len(records))
+    return {
+        "trials": len(records),
+        "successes": len(successes),
+        "success_rate": len(successes) / len(records),
+        "success_rate_ci95": [low, high],
+        "time_to_completion_mean": statistics.fmean(times) if times else None,
+        "time_to_completion_std": statistics.stdev(times) if len(times) > 1 else None,
+        "failures": failures,
+        "max_normalized_force_median": statistics.median(forces) if forces else None,
+        "frictions": sorted(
+            {record["friction"] for record in records if record["friction"] is not None}
+        ),
+        "wall_seconds_total": sum(record["wall_seconds"] or 0.0 for record in records),
+    }
+
+
+def summarize(records: Iterable[dict], *, sweep: bool) -> list[dict]:
+    """One cell per task x controller (x friction for a sweep), in the records' order."""
+    groups: dict[tuple, list[dict]] = {}
+    for record in records:
+        key = (record["task"], record["controller"]) + ((record["friction"],) if sweep else ())
+        groups.setdefault(key, []).append(record)
+    cells = []
+    for key, members in groups.items():
+        cell = {"task": key[0], "controller": key[1]}
+        if sweep:
+            cell["friction"] = key[2]
+        cell.update(summarize_cell(members))
+        cells.append(cell)
+    if sweep:
+        cells.sort(key=lambda cell: (cell["task"], cell["controller"], cell["friction"]))
+    return cells
+
+
+def write_reports(
+    records: Sequence[dict], out_dir: Path | str, *, sweep: bool, config: dict
+) -> dict:
+    """Write `summary.json`, `table.md` and, for a sweep, one PNG per task; the summary."""
+    out_dir = Path(out_dir)
+    if not records:
+        raise ValueError("no trial records to report")
+    cells = summarize(records, sweep=sweep)
+    summary = {
+        "mode": "friction_sweep" if sweep else "table1",
+        "config": config,
+        "trials": len(records),
+        "cells": cells,
+    }
+    if sweep:
+        plots = []
+        for task in _unique(cell["task"] for cell in cells):
+            path = out_dir / f"friction_sweep_{task}.png"
+            plot_friction_sweep([cell for cell in cells if cell["task"] == task], path)
+            plots.append(path.name)
+        summary["plots"] = plots
+        table = friction_table_markdown(cells, config, plots)
+    else:
+        summary["paper"] = [
+            {"task": task, "controller": controller, "success_rate": sr, "time_to_completion": tc}
+            for (task, controller), (sr, tc) in PAPER_TABLE1.items()
+        ]
+        table = table1_markdown(cells, config)
+    (out_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+    (out_dir / TABLE_FILE).write_text(table)
+    return summary
+
+
+def _unique(values: Iterable) -> list:
+    return list(dict.fromkeys(values))
+
+
+def _percent(rate: float | None) -> str:
+    return "N/A" if rate is None else f"{100 * rate:.0f}%"
+
+
+def _seconds(value: float | None) -> str:
+    return "N/A" if value is None else f"{value:.2f}s"
+
+
+def _sr_with_interval(cell: dict) -> str:
+    low, high = cell["success_rate_ci95"]
+    return f"{_percent(cell['success_rate'])} [{100 * low:.0f}, {100 * high:.0f}]"
+
+
+def _failure_counts(cell: dict) -> str:
+    counts = [f"{count} {cause}" for cause, count in cell["failures"].items() if count]
+    return ", ".join(counts) if counts else "none"
+
+
+def _controller_name(controller: str) -> str:
+    return CONTROLLER_NAMES.get(controller, controller)
+
+
+def _task_name(task: str) -> str:
+    return TASK_NAMES.get(task, task)
+
+
+def _header(columns: Sequence[str]) -> list[str]:
+    return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+
+
+def table1_markdown(cells: Sequence[dict], config: dict) -> str:
+    """Table I of the paper, ours beside the paper's, then the failure causes."""
+    tasks = _unique(cell["task"] for cell in cells)
+    controllers = _unique(cell["controller"] for cell in cells)
+    by_key = {(cell["task"], cell["controller"]): cell for cell in cells}
+    frictions = sorted({friction for cell in cells for friction in cell["frictions"]})
+    trials = sorted({cell["trials"] for cell in cells})
+    lines = [
+        "# Table I: success rate (SR) and time to completion (TC)",
+        "",
+        f"Friction {', '.join(f'{f:g}' for f in frictions) or 'of the scenarios'}; "
+        f"{'/'.join(map(str, trials))} trials per cell; batch seed {config.get('seed', '?')}. "
+        "SR [Wilson 95% interval, %]; TC: mean over the successful trials. "
+        "Paper: Table I of Clegg et al. (friction 0.2, 100 trials per cell).",
+        "",
+    ]
+    columns = ["Task"]
+    for controller in controllers:
+        name = _controller_name(controller)
+        columns += [f"{name} SR", f"{name} TC", f"{name} paper SR / TC"]
+    lines += _header(columns)
+    for task in tasks:
+        row = [_task_name(task)]
+        for controller in controllers:
+            cell = by_key.get((task, controller))
+            paper = PAPER_TABLE1.get((task, controller))
+            row += [
+                _sr_with_interval(cell) if cell else "-",
+                _seconds(cell["time_to_completion_mean"]) if cell else "-",
+                f"{_percent(paper[0])} / {_seconds(paper[1])}" if paper else "-",
+            ]
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "## Failure causes (number of trials)", ""]
+    lines += _header(["Task"] + [_controller_name(c) for c in controllers])
+    for task in tasks:
+        row = [_task_name(task)]
+        for controller in controllers:
+            cell = by_key.get((task, controller))
+            row.append(_failure_counts(cell) if cell else "-")
+        lines.append("| " + " | ".join(row) + " |")
+    lines += [
+        "",
+        "torn: a sensor's force passed F_max or the cloth over-stretched; timeout: not through "
+        "the last loop within the control time; unstable: the cloth simulation diverged; "
+        "error: the trial raised; hang: killed at the wall-clock limit.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def friction_table_markdown(cells: Sequence[dict], config: dict, plots: Sequence[str]) -> str:
+    """SR [Wilson 95%] and failure counts against friction, one table per task."""
+    lines = ["# Friction sweep: success rate against cloth friction", ""]
+    for task, plot in zip(_unique(cell["task"] for cell in cells), plots, strict=True):
+        task_cells = [cell for cell in cells if cell["task"] == task]
+        controllers = _unique(cell["controller"] for cell in task_cells)
+        by_key = {(cell["controller"], cell["friction"]): cell for cell in task_cells}
+        trials = sorted({cell["trials"] for cell in task_cells})
+        lines += [
+            f"## {_task_name(task)}",
+            "",
+            f"{'/'.join(map(str, trials))} trials per point; batch seed "
+            f"{config.get('seed', '?')}; SR [Wilson 95% interval, %].",
+            "",
+            f"![success rate against friction]({plot})",
+            "",
+        ]
+        columns = ["Friction"]
+        for controller in controllers:
+            name = _controller_name(controller)
+            columns += [f"{name} SR", f"{name} failures"]
+        lines += _header(columns)
+        for friction in sorted({cell["friction"] for cell in task_cells}):
+            row = [f"{friction:g}"]
+            for controller in controllers:
+                cell = by_key.get((controller, friction))
+                row += [_sr_with_interval(cell), _failure_counts(cell)] if cell else ["-", "-"]
+            lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot_friction_sweep(cells: Sequence[dict], path: Path) -> None:
+    """PNG of one task's sweep: SR against friction per controller (Wilson 95% bands) on
+    top; below, for each controller, the fraction of trials ending in each outcome."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    controllers = _unique(cell["controller"] for cell in cells)
+    figure = plt.figure(figsize=(4.0 * max(len(controllers), 2), 7.0), layout="constrained")
+    grid = figure.add_gridspec(2, len(controllers), height_ratios=[1.4, 1.0])
+    top = figure.add_subplot(grid[0, :])
+    for index, controller in enumerate(controllers):
+        series = sorted(
+            (cell for cell in cells if cell["controller"] == controller),
+            key=lambda cell: cell["friction"],
+        )
+        friction = [cell["friction"] for cell in series]
+        colour, marker = _CONTROLLER_STYLES.get(controller, (f"C{index}", "o"))
+        top.plot(
+            friction,
+            [100 * cell["success_rate"] for cell in series],
+            color=colour,
+            marker=marker,
+            label=_controller_name(controller),
+        )
+        top.fill_between(
+            friction,
+            [100 * cell["success_rate_ci95"][0] for cell in series],
+            [100 * cell["success_rate_ci95"][1] for cell in series],
+            color=colour,
+            alpha=0.15,
+            linewidth=0,
+        )
+        bottom = figure.add_subplot(grid[1, index], sharex=top)
+        outcomes = ["success"] + [
+            cause for cause in FAILURE_CAUSES if any(cell["failures"].get(cause) for cell in series)
+        ]
+        fractions = [
+            [
+                (cell["successes"] if outcome == "success" else cell["failures"][outcome])
+                / cell["trials"]
+                * 100
+                for cell in series
+            ]
+            for outcome in outcomes
+        ]
+        bottom.stackplot(
+            friction,
+            fractions,
+            labels=outcomes,
+            colors=[_OUTCOME_COLOURS.get(outcome, "#cccccc") for outcome in outcomes],
+            alpha=0.85,
+        )
+        bottom.set_title(_controller_name(controller), fontsize=10)
+        bottom.set_ylim(0, 100)
+        bottom.set_xlabel("friction coefficient")
+        if index == 0:
+            bottom.set_ylabel("outcome [% of trials]")
+    handles = {
+        outcome: plt.Rectangle((0, 0), 1, 1, color=colour)
+        for outcome, colour in _OUTCOME_COLOURS.items()
+    }
+    figure.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=len(handles))
+    trials = sorted({cell["trials"] for cell in cells})
+    top.set_title(
+        f"{_task_name(cells[0]['task'])}: success rate against friction "
+        f"({'/'.join(map(str, trials))} trials per point, shaded: Wilson 95%)"
+    )
+    top.set_ylabel("success rate [%]")
+    top.set_ylim(-3, 103)
+    top.grid(alpha=0.3)
+    top.legend(loc="lower left")
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
