@@ -64,7 +64,10 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
     denominator = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denominator
     half_width = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return max(0.0, centre - half_width), min(1.0, centre + half_width)
+    # Exact bounds at the ends, where the subtraction would leave rounding residue.
+    low = 0.0 if successes == 0 else centre - half_width
+    high = 1.0 if successes == trials else centre + half_width
+    return low, high
 
 
 def summarize_cell(records: Sequence[dict]) -> dict:
@@ -324,9 +327,12 @@ def plot_friction_sweep(cells: Sequence[dict], path: Path) -> None:
         bottom.set_xlabel("friction coefficient")
         if index == 0:
             bottom.set_ylabel("outcome [% of trials]")
+    shown = ["success"] + [
+        cause for cause in FAILURE_CAUSES if any(cell["failures"].get(cause) for cell in cells)
+    ]
     handles = {
-        outcome: plt.Rectangle((0, 0), 1, 1, color=colour)
-        for outcome, colour in _OUTCOME_COLOURS.items()
+        outcome: plt.Rectangle((0, 0), 1, 1, color=_OUTCOME_COLOURS.get(outcome, "#cccccc"))
+        for outcome in shown
     }
     figure.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=len(handles))
     trials = sorted({cell["trials"] for cell in cells})

@@ -4,6 +4,7 @@ that runs a slow fake batch through the library API so a test can kill it mid-wa
     python tests/diagrams/fake_trials.py OUT_DIR
 """
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -48,6 +49,13 @@ def hanging_trial(spec: TrialSpec) -> dict:
     """Never returns on trial index 1 of the first controller, otherwise `fake_trial`."""
     if spec.trial_index == 1 and spec.controller == "haptic":
         time.sleep(3600.0)
+    return fake_trial(spec)
+
+
+def crashing_trial(spec: TrialSpec) -> dict:
+    """Kills its own process on trial index 1 (a segfault, say), otherwise `fake_trial`."""
+    if spec.trial_index == 1:
+        os._exit(3)
     return fake_trial(spec)
 
 

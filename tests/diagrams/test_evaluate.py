@@ -1,0 +1,206 @@
+"""Batch evaluation with fake trial functions: files, resumption, failures, backends."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from diagrams.batch import (
+    TRIALS_FILE,
+    BatchError,
+    TrialJournal,
+    make_specs,
+    parse_frictions,
+    run_batch,
+    trial_seed,
+)
+from diagrams.evaluate import evaluate
+from diagrams.report import SUMMARY_FILE, TABLE_FILE
+from tests.diagrams.fake_trials import (
+    crashing_trial,
+    fake_trial,
+    hanging_trial,
+    kill_test_specs,
+    raising_trial,
+)
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+TASKS = ("tube", "jacket")
+CONTROLLERS = ("haptic", "linear")
+
+
+def without_wall_times(records):
+    return [{k: v for k, v in record.items() if k != "wall_seconds"} for record in records]
+
+
+def journal_lines(out_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (out_dir / TRIALS_FILE).read_text().splitlines()]
+
+
+def test_trial_seeds_pair_controllers_and_differ_between_trials():
+    dut = make_specs(TASKS, CONTROLLERS, trials=3, seed=0)
+    assert len(dut) == 12 and len({spec.key for spec in dut}) == 12
+    seeds: dict[tuple, set] = {}
+    for spec in dut:
+        seeds.setdefault((spec.task, spec.trial_index), set()).add(spec.seed)
+    assert all(len(cell) == 1 for cell in seeds.values())  # the controllers share draws
+    assert len(set.union(*seeds.values())) == 6
+    assert make_specs(TASKS, CONTROLLERS, trials=3, seed=0) == dut
+    assert trial_seed(1, "tube", 0) != trial_seed(0, "tube", 0)
+    with pytest.raises(BatchError, match=">= 0"):
+        trial_seed(-1, "tube", 0)
+
+
+def test_frictions_parse_lists_and_ranges():
+    sweep = parse_frictions("0:1:26")
+    assert len(sweep) == 26 and sweep[0] == 0.0 and sweep[-1] == 1.0 and 0.2 in sweep
+    assert parse_frictions("0.1, 0.5") == [0.1, 0.5]
+    for bad in ("a,b", "0:1", "-0.1", ""):
+        with pytest.raises(BatchError, match="friction"):
+            parse_frictions(bad)
+
+
+def test_batch_writes_records_summary_and_table(tmp_path):
+    specs = make_specs(TASKS, CONTROLLERS, trials=3, seed=0)
+    summary = evaluate(
+        specs,
+        tmp_path / "two",
+        sweep=False,
+        config={"seed": 0},
+        trial_fn=fake_trial,
+        workers=2,
+        progress=False,
+    )
+    records = journal_lines(tmp_path / "two")
+    assert sorted(r["key"] for r in records) == sorted(s.key for s in specs)
+    assert all(r["friction"] == 0.2 and r["initial_condition"] for r in records)
+    on_disk = json.loads((tmp_path / "two" / SUMMARY_FILE).read_text())
+    assert on_disk["trials"] == 12 and len(on_disk["cells"]) == 4
+    for cell in on_disk["cells"]:
+        mine = [
+            r for r in records if (r["task"], r["controller"]) == (cell["task"], cell["controller"])
+        ]
+        assert cell["trials"] == 3
+        assert cell["successes"] == sum(r["success"] for r in mine)
+    assert summary["cells"] == on_disk["cells"]
+    table = (tmp_path / "two" / TABLE_FILE).read_text()
+    assert "| Cloth Tube |" in table and "| Jacket |" in table
+    assert "100% / 4.43s" in table and "17% / 6.42s" in table  # the paper's figures beside ours
+    # One worker, another order of completion: the same records.
+    one = run_batch(specs, tmp_path / "one", trial_fn=fake_trial, workers=1, progress=False)
+    by_key = {r["key"]: r for r in records}
+    assert without_wall_times(one) == without_wall_times([by_key[s.key] for s in specs])
+
+
+def test_rerun_skips_recorded_trials(tmp_path):
+    specs = make_specs(["tube"], CONTROLLERS, trials=2, seed=3)
+    first = run_batch(specs, tmp_path, trial_fn=fake_trial, workers=2, progress=False)
+    # A rerun would record errors on index 1 if it ran anything.
+    second = run_batch(specs, tmp_path, trial_fn=raising_trial, workers=2, progress=False)
+    assert second == first
+    assert len(journal_lines(tmp_path)) == len(specs)
+
+
+def test_killed_batch_resumes_without_duplicates_or_losses(tmp_path):
+    specs = kill_test_specs()
+    driver = subprocess.Popen(
+        [sys.executable, str(REPO_ROOT / "tests" / "diagrams" / "fake_trials.py"), str(tmp_path)],
+        cwd=REPO_ROOT,
+        env={**os.environ, "PYTHONPATH": str(REPO_ROOT)},
+        start_new_session=True,
+    )
+    journal = tmp_path / TRIALS_FILE
+    deadline = time.monotonic() + 60.0
+    try:
+        while time.monotonic() < deadline:
+            if journal.exists() and journal.read_text().count("\n") >= 3:
+                break
+            assert driver.poll() is None, "the batch ended before it could be killed"
+            time.sleep(0.05)
+    finally:
+        os.killpg(driver.pid, signal.SIGKILL)
+        driver.wait()
+    recorded = journal.read_text().count("\n")
+    assert 3 <= recorded < len(specs)
+    with open(journal, "a") as f:  # as if killed in the middle of writing a record
+        f.write('{"key": "tube/haptic/fri')
+    records = run_batch(specs, tmp_path, trial_fn=fake_trial, workers=2, progress=False)
+    lines = journal_lines(tmp_path)
+    assert len(lines) == len(specs)
+    assert sorted(r["key"] for r in lines) == sorted(s.key for s in specs)
+    fresh = run_batch(specs, tmp_path / "fresh", trial_fn=fake_trial, workers=1, progress=False)
+    assert without_wall_times(records) == without_wall_times(fresh)
+
+
+def test_raising_trial_is_recorded_and_the_batch_finishes(tmp_path):
+    specs = make_specs(TASKS, CONTROLLERS, trials=3, seed=0)
+    evaluate(
+        specs, tmp_path, sweep=False, config={}, trial_fn=raising_trial, workers=2, progress=False
+    )
+    records = journal_lines(tmp_path)
+    assert len(records) == len(specs)
+    failed = [r for r in records if r["trial_index"] == 1]
+    assert all(r["failure"] == "error" and not r["success"] for r in failed)
+    assert all("RuntimeError: cloth exploded in" in r["error"] for r in failed)
+    assert all(r["error"] is None for r in records if r["trial_index"] != 1)
+    assert "1 error" in (tmp_path / TABLE_FILE).read_text()
+
+
+def test_hanging_trial_is_killed_at_the_limit_and_recorded(tmp_path):
+    specs = make_specs(["tube"], CONTROLLERS, trials=3, seed=0)
+    start = time.monotonic()
+    records = run_batch(
+        specs, tmp_path, trial_fn=hanging_trial, workers=2, trial_timeout=1.5, progress=False
+    )
+    assert time.monotonic() - start < 30.0
+    hung = [r for r in records if r["failure"] == "hang"]
+    assert [(r["controller"], r["trial_index"]) for r in hung] == [("haptic", 1)]
+    assert hung[0]["wall_seconds"] >= 1.5 and "wall-clock limit" in hung[0]["error"]
+    assert sum(r["failure"] is None or r["failure"] in ("torn", "timeout") for r in records) == 5
+
+
+def test_crashed_worker_is_recorded_and_replaced(tmp_path):
+    specs = make_specs(["tube"], CONTROLLERS, trials=3, seed=0)
+    records = run_batch(specs, tmp_path, trial_fn=crashing_trial, workers=1, progress=False)
+    crashed = [r for r in records if r["trial_index"] == 1]
+    assert all(r["failure"] == "error" and "exit code 3" in r["error"] for r in crashed)
+    assert all(r["error"] is None for r in records if r["trial_index"] != 1)
+
+
+def test_a_busy_output_directory_is_refused(tmp_path):
+    holder = TrialJournal(tmp_path)
+    try:
+        with pytest.raises(BatchError, match="another evaluation"):
+            run_batch(make_specs(["tube"], ["haptic"], 1, 0), tmp_path, trial_fn=fake_trial)
+    finally:
+        holder.close()
+
+
+def test_bad_batch_arguments_get_clear_errors(tmp_path):
+    specs = make_specs(["tube"], ["haptic"], 1, 0)
+    with pytest.raises(BatchError, match="backend"):
+        run_batch(specs, tmp_path, trial_fn=fake_trial, backend="slurm")
+    with pytest.raises(BatchError, match="workers"):
+        run_batch(specs, tmp_path, trial_fn=fake_trial, workers=0)
+    with pytest.raises(BatchError, match="repeated controller"):
+        make_specs(["tube"], ["haptic", "haptic"], 1, 0)
+
+
+def test_ray_backend_gives_the_local_records(tmp_path):
+    ray = pytest.importorskip("ray")
+    specs = make_specs(TASKS, CONTROLLERS, trials=3, seed=5)
+    local = run_batch(specs, tmp_path / "local", trial_fn=fake_trial, workers=2, progress=False)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = run_batch(
+            specs, tmp_path / "ray", trial_fn=fake_trial, backend="ray", workers=2, progress=False
+        )
+    finally:
+        ray.shutdown()
+    assert without_wall_times(remote) == without_wall_times(local)
+    assert len(journal_lines(tmp_path / "ray")) == len(specs)

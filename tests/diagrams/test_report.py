@@ -1,0 +1,78 @@
+"""Reports of a batch: the Wilson interval, Table I markdown, the friction sweep."""
+
+import json
+import math
+
+import pytest
+
+from diagrams.batch import make_specs, parse_frictions, run_guarded
+from diagrams.report import (
+    SUMMARY_FILE,
+    TABLE_FILE,
+    summarize_cell,
+    wilson_interval,
+    write_reports,
+)
+from tests.diagrams.fake_trials import fake_trial
+
+
+def fake_records(tasks, controllers, trials, frictions=(None,)):
+    """Records of fake trials run in this process (no workers)."""
+    specs = make_specs(tasks, controllers, trials, seed=0, frictions=frictions)
+    return [run_guarded(fake_trial, spec) for spec in specs]
+
+
+def test_wilson_interval_matches_hand_computation():
+    # 8 of 10, z = 1.96: centre (0.8 + 0.19208) / 1.38416 = 0.71675,
+    # half width 1.96 sqrt(0.016 + 0.0096040) / 1.38416 = 0.22659.
+    low, high = wilson_interval(8, 10, z=1.96)
+    assert low == pytest.approx(0.49016, abs=1e-4)
+    assert high == pytest.approx(0.94334, abs=1e-4)
+    # No success: [0, z^2 / (n + z^2)]; all successes: [n / (n + z^2), 1].
+    assert wilson_interval(0, 10, z=1.96) == pytest.approx((0.0, 1.96**2 / (10 + 1.96**2)))
+    assert wilson_interval(100, 100, z=1.96) == pytest.approx((100 / (100 + 1.96**2), 1.0))
+    for successes in range(0, 26):
+        low, high = wilson_interval(successes, 25)
+        assert 0 <= low <= successes / 25 <= high <= 1
+    for bad in ((1, 0), (-1, 5), (6, 5)):
+        with pytest.raises(ValueError, match="successes"):
+            wilson_interval(*bad)
+
+
+def test_cell_counts_failures_and_times_only_successes():
+    records = fake_records(["tube"], ["linear"], trials=20)
+    dut = summarize_cell(records)
+    successes = [r for r in records if r["success"]]
+    assert dut["trials"] == 20 and dut["successes"] == len(successes)
+    assert sum(dut["failures"].values()) == 20 - len(successes)
+    mean = sum(r["time_to_completion"] for r in successes) / len(successes)
+    assert math.isclose(dut["time_to_completion_mean"], mean)
+
+
+def test_table1_report_has_every_cell_the_paper_and_na(tmp_path):
+    records = fake_records(["tube", "tshirt"], ["haptic", "linear", "penalty"], trials=4)
+    for record in records:  # no success at all for penalty: its TC is N/A
+        if record["controller"] == "penalty":
+            record.update(success=False, time_to_completion=None, failure="timeout")
+    summary = write_reports(records, tmp_path, sweep=False, config={"seed": 0})
+    assert json.loads((tmp_path / SUMMARY_FILE).read_text()) == summary
+    table = (tmp_path / TABLE_FILE).read_text()
+    header = table.splitlines()[4]
+    for name in ("Proposed SR", "Baseline 1 TC", "Baseline 2 paper SR / TC"):
+        assert name in header
+    tshirt = next(line for line in table.splitlines() if line.startswith("| T-shirt |"))
+    assert tshirt.count("N/A") >= 3 and "92% / 8.87s" in tshirt
+    assert "4 timeout" in table
+
+
+def test_friction_sweep_report_plots_and_tabulates(tmp_path):
+    frictions = parse_frictions("0:1:6")
+    records = fake_records(["tube"], ["haptic", "linear", "penalty"], 5, frictions)
+    summary = write_reports(records, tmp_path, sweep=True, config={"seed": 0})
+    assert summary["mode"] == "friction_sweep" and len(summary["cells"]) == 18
+    png = tmp_path / summary["plots"][0]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    table = (tmp_path / TABLE_FILE).read_text()
+    assert f"]({png.name})" in table
+    for friction in frictions:
+        assert f"\n| {friction:g} |" in table
