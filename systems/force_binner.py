@@ -1,0 +1,89 @@
+"""Binning of the cloth's per-vertex contact forces into the nearest haptic sensor.
+
+Paper, Eq. 2-3: the force on sensor i is the sum of the contact forces of the vertices
+whose nearest sensor centre is i, divided by F_max. The sensor radius plays no part.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+def bin_contact_forces(
+    vertex_positions: np.ndarray, contact_forces: np.ndarray, sensor_positions: np.ndarray
+) -> np.ndarray:
+    """Sum of the contact forces of the vertices nearest to each sensor.
+
+    Args:
+        vertex_positions: (N, 3) [m] cloth vertices.
+        contact_forces: (N, 3) [N] force the limb exerts on each vertex.
+        sensor_positions: (S, 3) [m] sensor centres.
+    Returns:
+        (S, 3) [N]; the rows sum to the total contact force. Only vertices with a
+        non-zero force are searched; a vertex equidistant to two sensors goes to the
+        lower index.
+    """
+    num_sensors = len(sensor_positions)
+    loaded = np.flatnonzero(np.any(contact_forces != 0.0, axis=1))
+    binned = np.zeros((num_sensors, 3))
+    if loaded.size == 0:
+        return binned
+    offsets = vertex_positions[loaded, None, :] - sensor_positions[None, :, :]
+    nearest = np.argmin(np.einsum("vsk,vsk->vs", offsets, offsets), axis=1)
+    forces = contact_forces[loaded]
+    for k in range(3):
+        binned[:, k] = np.bincount(nearest, weights=forces[:, k], minlength=num_sensors)
+    return binned
+
+
+class ContactForceBinner(LeafSystem):
+    """Normalized haptic force of every sensor (paper, Eq. 2-3).
+
+    Input ports: `vertex_positions` (3N) [m], `contact_forces` (3N) [N] (force the limb
+    exerts on each vertex), `sensor_positions` (3S) [m]; all row-major (rows of 3).
+    Output port `haptic_forces` (3S) [-]: binned force / `max_force` (F_max [N]). Not
+    clamped: a magnitude above 1 means the sensor exceeds F_max; consumers clamp.
+    """
+
+    def __init__(self, num_vertices: int, num_sensors: int, max_force: float):
+        super().__init__()
+        if num_vertices < 1 or num_sensors < 1:
+            raise ValueError(
+                f"need at least one vertex and one sensor, got {num_vertices}, {num_sensors}"
+            )
+        if not max_force > 0:
+            raise ValueError(f"max_force (F_max) must be positive [N], got {max_force}")
+        self._max_force = float(max_force)
+        self._vertex_positions_port = self.DeclareVectorInputPort(
+            name="vertex_positions", size=3 * num_vertices
+        )
+        self._contact_forces_port = self.DeclareVectorInputPort(
+            name="contact_forces", size=3 * num_vertices
+        )
+        self._sensor_positions_port = self.DeclareVectorInputPort(
+            name="sensor_positions", size=3 * num_sensors
+        )
+        self._haptic_forces_port = self.DeclareVectorOutputPort(
+            name="haptic_forces", size=3 * num_sensors, calc=self._calc_haptic_forces
+        )
+
+    def get_vertex_positions_input_port(self):
+        return self._vertex_positions_port
+
+    def get_contact_forces_input_port(self):
+        return self._contact_forces_port
+
+    def get_sensor_positions_input_port(self):
+        return self._sensor_positions_port
+
+    def get_haptic_forces_output_port(self):
+        return self._haptic_forces_port
+
+    def _calc_haptic_forces(self, context, output):
+        binned = bin_contact_forces(
+            self._vertex_positions_port.Eval(context).reshape(-1, 3),
+            self._contact_forces_port.Eval(context).reshape(-1, 3),
+            self._sensor_positions_port.Eval(context).reshape(-1, 3),
+        )
+        output.SetFromVector(binned.ravel() / self._max_force)

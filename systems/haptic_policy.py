@@ -1,0 +1,143 @@
+"""Controllers that give every haptic sensor a velocity.
+
+`HapticSpherePolicy` is the proposed controller (paper, section III-B): each sensor asks
+the sphere policy, trained on the funnel, for a velocity from its own observation
+`[target - x, normalized force]`; the leading sensor's target comes from the guide path,
+the trailing sensors' targets are their own positions. `LinearController` is Baseline 1:
+the leading sensor heads straight for its target at a fixed speed, blind to forces.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class SpherePolicyLike(Protocol):
+    """What `HapticSpherePolicy` needs of `models.policy.SpherePolicy`."""
+
+    def act(self, observations: np.ndarray) -> np.ndarray: ...
+
+
+def clamp_to_unit_magnitude(vectors: np.ndarray) -> np.ndarray:
+    """Rows (n, 3) longer than 1 scaled down to length 1; shorter rows unchanged."""
+    norms = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return vectors / np.maximum(norms, 1.0)
+
+
+def sphere_policy_observations(
+    sensor_positions: np.ndarray,
+    haptic_forces: np.ndarray,
+    leading_target: np.ndarray,
+    length_scale: float,
+) -> np.ndarray:
+    """Observation rows (S, 6) in funnel units for sensors at (S, 3) [m] with normalized
+    forces (S, 3) [-]: `[(target - x) / length_scale, clamp_to_unit_magnitude(force)]`,
+    the target of row 0 being `leading_target` (3,) [m] and of every other row its own
+    position."""
+    offsets = np.zeros_like(sensor_positions)
+    offsets[0] = leading_target - sensor_positions[0]
+    return np.hstack([offsets / length_scale, clamp_to_unit_magnitude(haptic_forces)])
+
+
+class HapticSpherePolicy(LeafSystem):
+    """Velocities of all sensors from one batched call of the sphere policy.
+
+    Input ports: `sensor_positions` (3S) [m], `haptic_forces` (3S) [-] (f / F_max, clamped
+    here to unit magnitude), `leading_target` (3) [m].
+    Output port `sensor_velocities` (3S) [m/s]: `length_scale * policy.act(observations)`.
+    `length_scale` [m] is the length on the limb of one funnel metre: offsets are divided by
+    it on the way in and the policy's velocities multiplied by it on the way out.
+    """
+
+    def __init__(self, policy: SpherePolicyLike, num_sensors: int, length_scale: float):
+        super().__init__()
+        if num_sensors < 1:
+            raise ValueError(f"need at least one sensor, got {num_sensors}")
+        if not length_scale > 0:
+            raise ValueError(f"length_scale must be positive [m], got {length_scale}")
+        self._policy = policy
+        self._num_sensors = num_sensors
+        self._length_scale = float(length_scale)
+        self._sensor_positions_port = self.DeclareVectorInputPort(
+            name="sensor_positions", size=3 * num_sensors
+        )
+        self._haptic_forces_port = self.DeclareVectorInputPort(
+            name="haptic_forces", size=3 * num_sensors
+        )
+        self._leading_target_port = self.DeclareVectorInputPort(name="leading_target", size=3)
+        self._sensor_velocities_port = self.DeclareVectorOutputPort(
+            name="sensor_velocities", size=3 * num_sensors, calc=self._calc_sensor_velocities
+        )
+
+    def get_sensor_positions_input_port(self):
+        return self._sensor_positions_port
+
+    def get_haptic_forces_input_port(self):
+        return self._haptic_forces_port
+
+    def get_leading_target_input_port(self):
+        return self._leading_target_port
+
+    def get_sensor_velocities_output_port(self):
+        return self._sensor_velocities_port
+
+    def _calc_sensor_velocities(self, context, output):
+        observations = sphere_policy_observations(
+            self._sensor_positions_port.Eval(context).reshape(-1, 3),
+            self._haptic_forces_port.Eval(context).reshape(-1, 3),
+            self._leading_target_port.Eval(context),
+            self._length_scale,
+        )
+        actions = np.asarray(self._policy.act(observations), dtype=float)
+        if actions.shape != (self._num_sensors, 3):
+            raise ValueError(
+                f"policy.act returned shape {actions.shape}, expected ({self._num_sensors}, 3)"
+            )
+        output.SetFromVector(self._length_scale * actions.ravel())
+
+
+class LinearController(LeafSystem):
+    """Baseline 1: the leading sensor moves straight toward its target at `speed` [m/s],
+    slowing so that one control step of `time_step` [s] does not overshoot; the trailing
+    sensors are still. No haptic input.
+
+    Input ports: `sensor_positions` (3S) [m], `leading_target` (3) [m].
+    Output port `sensor_velocities` (3S) [m/s].
+    """
+
+    def __init__(self, num_sensors: int, speed: float, time_step: float = 0.01):
+        super().__init__()
+        if num_sensors < 1:
+            raise ValueError(f"need at least one sensor, got {num_sensors}")
+        if not speed > 0 or not time_step > 0:
+            raise ValueError(f"speed and time_step must be positive, got {speed}, {time_step}")
+        self._speed = float(speed)
+        self._time_step = float(time_step)
+        self._sensor_positions_port = self.DeclareVectorInputPort(
+            name="sensor_positions", size=3 * num_sensors
+        )
+        self._leading_target_port = self.DeclareVectorInputPort(name="leading_target", size=3)
+        self._sensor_velocities_port = self.DeclareVectorOutputPort(
+            name="sensor_velocities", size=3 * num_sensors, calc=self._calc_sensor_velocities
+        )
+
+    def get_sensor_positions_input_port(self):
+        return self._sensor_positions_port
+
+    def get_leading_target_input_port(self):
+        return self._leading_target_port
+
+    def get_sensor_velocities_output_port(self):
+        return self._sensor_velocities_port
+
+    def _calc_sensor_velocities(self, context, output):
+        positions = self._sensor_positions_port.Eval(context).reshape(-1, 3)
+        offset = self._leading_target_port.Eval(context) - positions[0]
+        distance = float(np.linalg.norm(offset))
+        velocities = np.zeros_like(positions)
+        if distance > 0:
+            velocities[0] = offset * min(self._speed / distance, 1.0 / self._time_step)
+        output.SetFromVector(velocities.ravel())
