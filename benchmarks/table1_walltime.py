@@ -1,0 +1,91 @@
+"""Wall time of the full Table I (1,200 trials) on this machine, from a sample of real trials.
+
+Runs the same sample (by default one trial of every task x controller cell of Table I,
+so the sample has the table's mix of tasks) through the batch machinery with 1 worker
+and then with 2 workers, in the same run, and prints one JSON line: trials per hour of
+each, their ratio, and the full table's wall time extrapolated from each rate. Worker
+start-up (spawn, imports) is inside the measured wall times, as it is in a real batch.
+
+    python benchmarks/table1_walltime.py [--trials-per-cell 1] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+from diagrams.batch import make_specs, run_batch
+from diagrams.evaluate import TABLE1_TASKS, TABLE1_TRIALS
+
+CONTROLLERS = ("haptic", "linear", "penalty")
+TABLE1_SIZE = len(TABLE1_TASKS) * len(CONTROLLERS) * TABLE1_TRIALS
+TARGET_MINUTES = 45.0
+
+
+def measure(specs, workers: int, out_dir: Path, trial_timeout: float) -> tuple[dict, list[dict]]:
+    """Wall time [s] and trials per hour of the batch with `workers` processes."""
+    start = time.perf_counter()
+    records = run_batch(
+        specs, out_dir, workers=workers, trial_timeout=trial_timeout, progress=False
+    )
+    wall = time.perf_counter() - start
+    rate = len(specs) / wall * 3600.0
+    return {
+        "workers": workers,
+        "wall_seconds": round(wall, 2),
+        "trials_per_hour": round(rate, 1),
+        "table1_minutes": round(TABLE1_SIZE / rate * 60.0, 1),
+        "trial_wall_seconds_mean": round(
+            sum(record["wall_seconds"] for record in records) / len(records), 2
+        ),
+    }, records
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials-per-cell", type=int, default=1)
+    parser.add_argument("--tasks", default=",".join(TABLE1_TASKS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--trial-timeout", type=float, default=300.0)
+    args = parser.parse_args()
+    tasks = [task for task in args.tasks.split(",") if task]
+    specs = make_specs(tasks, CONTROLLERS, args.trials_per_cell, args.seed)
+    with tempfile.TemporaryDirectory() as scratch:
+        one, one_records = measure(specs, 1, Path(scratch) / "one", args.trial_timeout)
+        two, two_records = measure(specs, 2, Path(scratch) / "two", args.trial_timeout)
+    same = [{k: v for k, v in record.items() if k != "wall_seconds"} for record in one_records] == [
+        {k: v for k, v in record.items() if k != "wall_seconds"} for record in two_records
+    ]
+    print(
+        json.dumps(
+            {
+                "benchmark": "table1_walltime",
+                "sample_trials": len(specs),
+                "tasks": tasks,
+                "controllers": list(CONTROLLERS),
+                "one_worker": one,
+                "two_workers": two,
+                "speedup_two_over_one": round(two["trials_per_hour"] / one["trials_per_hour"], 3),
+                "table1_trials": TABLE1_SIZE,
+                "table1_minutes_two_workers": two["table1_minutes"],
+                "target_minutes": TARGET_MINUTES,
+                "meets_target": two["table1_minutes"] <= TARGET_MINUTES,
+                "records_equal_across_worker_counts": same,
+                "outcomes_one_worker": dict(
+                    Counter(record["failure"] or "success" for record in one_records)
+                ),
+                "cpu_count": os.cpu_count(),
+                "load_average_1min": round(os.getloadavg()[0], 2),
+            }
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
