@@ -6,7 +6,7 @@
     python diagrams/evaluate.py --friction-sweep --trials 25 --out results/friction
 
 Each finished trial is appended to `OUT/trials.jsonl` at once; rerunning the same
-command skips the trials already there (and only rewrites the reports when all are).
+command skips the trials already there and rewrites the reports from all of them.
 At the end: `OUT/summary.json`, `OUT/table.md` and, for a sweep, one PNG per task.
 A sweep (`--friction-sweep`, or any `--frictions`) defaults to the tube task, 25
 trials and 26 frictions evenly spaced over [0, 1]; Table I to the four tasks, 100
@@ -79,56 +79,74 @@ def _names(text: str) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        description="Run the dressing trials of Table I or of the friction sweep in parallel.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--tasks", help="comma-separated tasks (default: by mode, see above)")
-    parser.add_argument("--controllers", default="haptic,linear,penalty")
-    parser.add_argument("--trials", type=int, help="trials per cell (default: 100; sweep 25)")
-    parser.add_argument("--workers", type=int, default=2, help="parallel trials")
-    parser.add_argument("--seed", type=int, default=0, help="batch seed (per-trial seeds derive)")
-    parser.add_argument("--out", type=Path, help="output directory (default: results/<mode>)")
-    parser.add_argument("--friction-sweep", action="store_true", help="the paper's friction figure")
+    parser.add_argument(
+        "--tasks", help="comma-separated tasks (default: the four of Table I; sweep: tube)"
+    )
+    parser.add_argument(
+        "--controllers", default="haptic,linear,penalty", help="comma-separated (default: all)"
+    )
+    parser.add_argument("--trials", type=int, help="trials per cell (default: 100; sweep: 25)")
+    parser.add_argument("--workers", type=int, default=2, help="trials in parallel (default: 2)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="batch seed; each trial's seed derives (default: 0)"
+    )
+    parser.add_argument(
+        "--out", type=Path, help="output directory (default: results/table1 or results/friction)"
+    )
+    parser.add_argument(
+        "--friction-sweep", action="store_true", help="the paper's friction figure (tube task)"
+    )
     parser.add_argument(
         "--frictions",
-        help=f"list a,b,c or start:stop:count (implies a sweep; default {SWEEP_FRICTIONS})",
+        help=f"a,b,c or start:stop:count; implies a sweep (default: {SWEEP_FRICTIONS})",
     )
-    parser.add_argument("--backend", choices=BACKENDS, default="local")
-    parser.add_argument("--address", help="Ray cluster address (default: a local cluster)")
+    parser.add_argument("--backend", choices=BACKENDS, default="local", help="(default: local)")
+    parser.add_argument(
+        "--address", help="Ray cluster address, with --backend ray (default: a local cluster)"
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as one line")
     parser.add_argument(
-        "--trial-timeout", type=float, default=300.0, help="wall-clock limit of one trial [s]"
+        "--trial-timeout",
+        type=float,
+        default=300.0,
+        help="wall-clock limit of one trial [s]; a trial past it is recorded as hang "
+        "(default: 300)",
     )
     args = parser.parse_args(argv)
-
-    from diagrams.scenarios import CONTROLLERS, known_tasks
-
+    if args.address is not None and args.backend != "ray":
+        parser.error("--address needs --backend ray")
     sweep = args.friction_sweep or args.frictions is not None
     tasks = _names(args.tasks) if args.tasks else list(SWEEP_TASKS if sweep else TABLE1_TASKS)
     controllers = _names(args.controllers)
     trials = args.trials if args.trials is not None else (SWEEP_TRIALS if sweep else TABLE1_TRIALS)
     out = args.out or Path("results") / ("friction" if sweep else "table1")
+    try:
+        frictions = parse_frictions(args.frictions or SWEEP_FRICTIONS) if sweep else [None]
+        specs = make_specs(tasks, controllers, trials, args.seed, frictions)
+    except BatchError as error:
+        parser.error(str(error))
+
+    from diagrams.scenarios import CONTROLLERS, known_tasks
+
     unknown_tasks = [task for task in tasks if task not in known_tasks()]
     if unknown_tasks:
         parser.error(f"unknown tasks {unknown_tasks}; known: {', '.join(known_tasks())}")
     unknown_controllers = [name for name in controllers if name not in CONTROLLERS]
     if unknown_controllers:
         parser.error(f"unknown controllers {unknown_controllers}; known: {', '.join(CONTROLLERS)}")
-    if args.address is not None and args.backend != "ray":
-        parser.error("--address needs --backend ray")
+    config = {
+        "tasks": tasks,
+        "controllers": controllers,
+        "trials": trials,
+        "seed": args.seed,
+        "frictions": frictions if sweep else None,
+        "backend": args.backend,
+        "workers": args.workers,
+        "trial_timeout": args.trial_timeout,
+    }
     try:
-        frictions = parse_frictions(args.frictions or SWEEP_FRICTIONS) if sweep else [None]
-        specs = make_specs(tasks, controllers, trials, args.seed, frictions)
-        config = {
-            "tasks": tasks,
-            "controllers": controllers,
-            "trials": trials,
-            "seed": args.seed,
-            "frictions": frictions if sweep else None,
-            "backend": args.backend,
-            "workers": args.workers,
-            "trial_timeout": args.trial_timeout,
-        }
         summary = evaluate(
             specs,
             out,

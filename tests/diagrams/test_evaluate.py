@@ -19,7 +19,7 @@ from diagrams.batch import (
     run_batch,
     trial_seed,
 )
-from diagrams.evaluate import evaluate
+from diagrams.evaluate import evaluate, main
 from diagrams.report import SUMMARY_FILE, TABLE_FILE
 from tests.diagrams.fake_trials import (
     crashing_trial,
@@ -204,3 +204,19 @@ def test_ray_backend_gives_the_local_records(tmp_path):
         ray.shutdown()
     assert without_wall_times(remote) == without_wall_times(local)
     assert len(journal_lines(tmp_path / "ray")) == len(specs)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--address", "ray://head:10001"], "--address needs --backend ray"),
+        (["--frictions", "0:1"], "bad frictions"),
+        (["--trials", "0"], "number of trials"),
+        (["--backend", "slurm"], "invalid choice"),
+    ],
+)
+def test_cli_rejects_bad_arguments_with_a_message(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
