@@ -1,0 +1,170 @@
+"""Evaluate a sphere policy on the wide funnel, next to the haptics-blind reference.
+
+    python training/evaluate_funnel.py --policy models/policies/haptic_sphere \
+        --episodes 1000 --seed 7 --json
+
+Deterministic actions, random funnel orientations, the final (wide) funnel of the policy's
+curriculum, and the termination rules of the proposed method (a penetration deeper than
+``0.5 r`` ends the episode as a failure, for every policy). The haptics-blind reference moves
+straight to the target at the policy's speed bound on the same episodes. Starts "behind the
+wall" are those whose straight path to the target goes deep into the wall; they are reported
+apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from models.policy import PolicyFormatError, SpherePolicy
+from training.funnel_env import (
+    FunnelGeometry,
+    FunnelTask,
+    _penetration,
+    geometry_rows,
+    observe,
+    sample_starts,
+    step_spheres,
+    straight_path_blocked,
+)
+
+Controller = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclasses.dataclass
+class Rollouts:
+    """Outcomes of n episodes."""
+
+    reached: np.ndarray  # (n,) bool
+    deep: np.ndarray  # (n,) bool
+    steps: np.ndarray  # (n,) steps taken
+    mean_speed: float  # [m/s], over all steps of all episodes
+
+
+def evaluation_task(policy: SpherePolicy) -> FunnelTask:
+    """The policy's own task, under the proposed method's rules (deep penetration fails)."""
+    return dataclasses.replace(
+        FunnelTask(**policy.metadata["task"]),
+        force_penalty_weight=0.0,
+        terminate_on_deep_penetration=True,
+    )
+
+
+def run_episodes(
+    controller: Controller,
+    positions: np.ndarray,
+    axes: np.ndarray,
+    geometry: np.ndarray,
+    task: FunnelTask,
+) -> Rollouts:
+    """Rolls out ``controller`` (observations (k, 6) -> velocities (k, 3)) from each start."""
+    n = len(positions)
+    positions = positions.copy()
+    depth, normal = _penetration(positions, axes, geometry, task)
+    observations = observe(positions, depth, normal, task)
+    active = np.ones(n, dtype=bool)
+    reached = np.zeros(n, dtype=bool)
+    deep = np.zeros(n, dtype=bool)
+    steps = np.zeros(n, dtype=np.int64)
+    speed_sum, speed_count = 0.0, 0
+    for _ in range(task.max_episode_steps):
+        indices = np.flatnonzero(active)
+        if not indices.size:
+            break
+        velocities = controller(observations[indices])
+        result = step_spheres(
+            positions[indices], velocities, axes[indices], geometry[indices], task
+        )
+        speed_sum += float(np.linalg.norm(result.positions - positions[indices], axis=1).sum())
+        speed_count += indices.size
+        positions[indices] = result.positions
+        observations[indices] = result.observations
+        steps[indices] += 1
+        reached[indices] = result.reached
+        deep[indices] = result.deep
+        active[indices] = ~result.terminated
+    return Rollouts(reached, deep, steps, speed_sum / max(speed_count, 1) / task.time_step)
+
+
+def blind_controller(task: FunnelTask) -> Controller:
+    """Straight to the target at the speed bound, never overshooting (Baseline 1)."""
+
+    def act(observations: np.ndarray) -> np.ndarray:
+        offset = observations[:, :3].astype(np.float64)
+        distance = np.linalg.norm(offset, axis=1, keepdims=True)
+        speed = np.minimum(task.action_bound, distance / task.time_step)
+        return offset / np.maximum(distance, 1e-12) * speed
+
+    return act
+
+
+def _rates(rollouts: Rollouts, behind: np.ndarray, task: FunnelTask) -> dict:
+    timeout = ~rollouts.reached & ~rollouts.deep
+    steps_to_target = rollouts.steps[rollouts.reached]
+    mean_steps = float(steps_to_target.mean()) if steps_to_target.size else None
+    return {
+        "success_rate": float(rollouts.reached.mean()),
+        "deep_penetration_rate": float(rollouts.deep.mean()),
+        "timeout_rate": float(timeout.mean()),
+        "mean_steps_to_target": mean_steps,
+        "mean_time_to_target": None if mean_steps is None else mean_steps * task.time_step,
+        "mean_speed": rollouts.mean_speed,
+        "behind_wall_success_rate": float(rollouts.reached[behind].mean())
+        if behind.any()
+        else None,
+    }
+
+
+def evaluate_policy(policy: SpherePolicy, episodes: int, seed: int) -> dict:
+    """The funnel scores of ``policy`` and of the blind reference on the same episodes."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    task = evaluation_task(policy)
+    wide = FunnelGeometry(**policy.metadata["funnel"]["curriculum"]["wide"])
+    geometry = geometry_rows(wide, episodes)
+    positions, axes = sample_starts(np.random.default_rng(seed), episodes, geometry, task)
+    behind = straight_path_blocked(positions, axes, geometry, task)
+    learned = run_episodes(policy.act, positions, axes, geometry, task)
+    blind = run_episodes(blind_controller(task), positions, axes, geometry, task)
+    return {
+        "policy": policy.metadata.get("name"),
+        "episodes": episodes,
+        "seed": seed,
+        "funnel": dataclasses.asdict(wide),
+        **_rates(learned, behind, task),
+        "behind_wall_share": float(behind.mean()),
+        "haptics_blind": _rates(blind, behind, task),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", type=Path, required=True, help="policy directory")
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--json", action="store_true", help="print one JSON line")
+    args = parser.parse_args(argv)
+    try:
+        policy = SpherePolicy.load(args.policy)
+        result = evaluate_policy(policy, args.episodes, args.seed)
+    except (PolicyFormatError, ValueError) as error:
+        parser.error(str(error))
+    if args.json:
+        print(json.dumps(result))
+    else:
+        blind = result.pop("haptics_blind")
+        for key, value in result.items():
+            print(f"{key:28s} {value}")
+        for key, value in blind.items():
+            print(f"blind {key:22s} {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

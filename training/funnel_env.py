@@ -1,0 +1,435 @@
+"""The analytic funnel: a haptic-sensing sphere learns to slide along a rigid wall to a target.
+
+Paper, section III-A. A thin rigid surface of revolution (a frustum) has its axis through the
+target; its throat ring lies in the plane through the target, its mouth opens away from it. A
+sphere of radius ``r`` moves kinematically, ``x_next = x + dt v``; its penetration into the wall
+is analytic, so no physics engine is needed.
+
+Two forms share one geometry function (:func:`funnel_penetration`) and one step function
+(:func:`step_spheres`):
+
+- :class:`FunnelSphereEnv`, a gymnasium ``Env`` registered as ``FunnelSphere-v0``;
+- :class:`BatchedFunnelVecEnv`, a stable-baselines3 ``VecEnv`` that steps many spheres at once
+  in numpy, so that training is not limited by Python per-step overhead.
+
+All lengths are metres in *funnel units*, times are seconds, the target is the origin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from models.policy import clip_velocity
+
+ENV_ID = "FunnelSphere-v0"
+
+
+@dataclasses.dataclass(frozen=True)
+class FunnelGeometry:
+    """A frustum-shaped thin wall whose throat ring is centred on the target.
+
+    In the half-plane of axial coordinate ``s`` (from the target towards the mouth) and radial
+    distance ``rho``, the wall is the segment from ``(0, throat_radius)`` to ``(length,
+    mouth_radius)``.
+    """
+
+    throat_radius: float = 0.3  # [m]
+    mouth_radius: float = 1.0  # [m]
+    length: float = 1.0  # [m], along the axis
+
+    def __post_init__(self) -> None:
+        if not (self.throat_radius > 0 and self.mouth_radius > 0 and self.length > 0):
+            raise ValueError(f"funnel dimensions must be positive, got {self}")
+
+    def interpolate(self, other: FunnelGeometry, fraction: float) -> FunnelGeometry:
+        """The geometry ``fraction`` of the way from ``self`` (0) to ``other`` (1)."""
+        fraction = float(np.clip(fraction, 0.0, 1.0))
+        mix = [
+            (1 - fraction) * getattr(self, field.name) + fraction * getattr(other, field.name)
+            for field in dataclasses.fields(self)
+        ]
+        return FunnelGeometry(*mix)
+
+
+# The curriculum of the paper: a shallow ring that TRPO solves from random initialization, then
+# the wide, long funnel whose outer wall hides about a quarter of the starts from the target.
+SHALLOW_FUNNEL = FunnelGeometry(throat_radius=0.45, mouth_radius=0.55, length=0.2)
+WIDE_FUNNEL = FunnelGeometry(throat_radius=0.3, mouth_radius=1.0, length=1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class FunnelTask:
+    """Everything about the sphere task except the wall's shape.
+
+    The per-step costs are multiplied by ``step_length / reference_step_length`` (with
+    ``step_length = action_bound * time_step``) so that the cost of a path depends on its length,
+    not on how finely it is sampled: otherwise a finer step makes crashing (a one-off -10)
+    cheaper than the detour along the wall.
+    """
+
+    sphere_radius: float = 0.2  # [m]
+    action_bound: float = 1.0  # [m/s], bound on the norm of the velocity
+    time_step: float = 0.1  # [s]
+    success_distance: float = 0.1  # [m], epsilon
+    deep_penetration_ratio: float = 0.5  # d / r above which the wall is "torn"
+    success_bonus: float = 5.0
+    deep_penetration_penalty: float = 10.0
+    max_episode_steps: int = 1000
+    start_half_width: float = 0.5  # [m], the start box is [-w, w]^3 around the target
+    reference_step_length: float = 0.1  # [m]
+    # Baseline 2: penalize the squared normalized force and keep going after deep penetration.
+    force_penalty_weight: float = 0.0
+    terminate_on_deep_penetration: bool = True
+
+    def __post_init__(self) -> None:
+        if (
+            self.action_bound * self.time_step
+            >= self.deep_penetration_ratio * self.sphere_radius * 2
+        ):
+            # A step as long as the deep band around the thin wall could jump through it unseen.
+            raise ValueError(
+                f"step length {self.action_bound * self.time_step} m must be shorter than the "
+                f"deep-penetration band {self.deep_penetration_ratio * self.sphere_radius * 2} m"
+            )
+
+    @property
+    def step_cost_scale(self) -> float:
+        return self.action_bound * self.time_step / self.reference_step_length
+
+
+PENALTY_TASK = FunnelTask(force_penalty_weight=10.0, terminate_on_deep_penetration=False)
+
+
+def funnel_penetration(
+    positions: np.ndarray,
+    axes: np.ndarray,
+    throat_radius: np.ndarray | float,
+    mouth_radius: np.ndarray | float,
+    length: np.ndarray | float,
+    sphere_radius: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Depth and push-out direction of spheres against funnel walls; the one geometry function.
+
+    Args:
+        positions: (n, 3) sphere centres relative to the target [m].
+        axes: (n, 3) unit funnel axes, from the throat towards the mouth.
+        throat_radius, mouth_radius, length: scalars or (n,) arrays [m].
+        sphere_radius: r [m].
+
+    Returns:
+        depth: (n,) ``d = max(0, r - distance to the wall)`` [m].
+        normal: (n, 3) unit direction that pushes the sphere out of the wall [-]; zero where
+        ``d == 0``. A centre exactly on the wall is pushed towards the axis.
+    """
+    axial = np.einsum("ij,ij->i", positions, axes)
+    radial_vector = positions - axial[:, None] * axes
+    radial = np.linalg.norm(radial_vector, axis=1)
+    radial_dir = radial_vector / np.maximum(radial, 1e-12)[:, None]
+
+    # Closest point of the generator segment (0, Rt) -> (L, Rm) in the (s, rho) half-plane; the
+    # closest point of a surface of revolution lies in the meridian half-plane of the point.
+    flare = mouth_radius - throat_radius
+    segment_length_sq = length**2 + flare**2
+    t = np.clip((axial * length + (radial - throat_radius) * flare) / segment_length_sq, 0.0, 1.0)
+    d_axial = axial - t * length
+    d_radial = radial - (throat_radius + t * flare)
+    distance = np.hypot(d_axial, d_radial)
+
+    depth = np.maximum(sphere_radius - distance, 0.0)
+    on_wall = distance < 1e-12
+    # The wall's own normal towards the axis, for the (measure-zero) centre on the wall.
+    inv_len = 1.0 / np.sqrt(segment_length_sq)
+    away_axial = np.where(on_wall, flare * inv_len, d_axial / np.maximum(distance, 1e-12))
+    away_radial = np.where(on_wall, -length * inv_len, d_radial / np.maximum(distance, 1e-12))
+    normal = away_axial[:, None] * axes + away_radial[:, None] * radial_dir
+    normal *= (depth > 0)[:, None]
+    return depth, normal
+
+
+def _penetration(positions: np.ndarray, axes: np.ndarray, geometry: np.ndarray, task: FunnelTask):
+    """:func:`funnel_penetration` with ``geometry`` (n, 3) rows [throat, mouth, length]."""
+    return funnel_penetration(
+        positions, axes, geometry[:, 0], geometry[:, 1], geometry[:, 2], task.sphere_radius
+    )
+
+
+def geometry_rows(geometry: FunnelGeometry, n: int) -> np.ndarray:
+    """(n, 3) rows ``[throat_radius, mouth_radius, length]`` [m] of one geometry."""
+    return np.tile([geometry.throat_radius, geometry.mouth_radius, geometry.length], (n, 1))
+
+
+def observe(
+    positions: np.ndarray, depth: np.ndarray, normal: np.ndarray, task: FunnelTask
+) -> np.ndarray:
+    """(n, 6) observations ``[target - x [m], (d / r) n [-]]``, float32."""
+    return np.hstack([-positions, (depth / task.sphere_radius)[:, None] * normal]).astype(
+        np.float32
+    )
+
+
+def sample_starts(
+    rng: np.random.Generator, n: int, geometry: np.ndarray, task: FunnelTask
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random funnel axes (uniform on the sphere) and sphere starts (uniform in the box).
+
+    Starts deep in the wall or already at the target are drawn again.
+
+    Args:
+        geometry: (n, 3) rows [throat, mouth, length] [m].
+
+    Returns:
+        positions (n, 3) [m], axes (n, 3) unit.
+    """
+    axes = rng.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    positions = np.empty((n, 3))
+    todo = np.arange(n)
+    while todo.size:
+        positions[todo] = rng.uniform(-task.start_half_width, task.start_half_width, (todo.size, 3))
+        depth, _ = _penetration(positions[todo], axes[todo], geometry[todo], task)
+        bad = (depth > task.deep_penetration_ratio * task.sphere_radius) | (
+            np.linalg.norm(positions[todo], axis=1) < task.success_distance
+        )
+        todo = todo[bad]
+    return positions, axes
+
+
+@dataclasses.dataclass
+class StepResult:
+    """What :func:`step_spheres` returns, one entry per sphere."""
+
+    positions: np.ndarray  # (n, 3) [m]
+    observations: np.ndarray  # (n, 6)
+    rewards: np.ndarray  # (n,)
+    reached: np.ndarray  # (n,) bool, within success_distance of the target
+    deep: np.ndarray  # (n,) bool, d > deep_penetration_ratio * r
+    terminated: np.ndarray  # (n,) bool
+
+
+def step_spheres(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    axes: np.ndarray,
+    geometry: np.ndarray,
+    task: FunnelTask,
+) -> StepResult:
+    """One step ``x_next = x + dt clip(v)`` of n spheres, with rewards and termination.
+
+    Reward: ``-||x_next|| * step_cost_scale``, minus ``force_penalty_weight * (d / r)^2 *
+    step_cost_scale``, plus ``success_bonus`` at the target, minus ``deep_penetration_penalty``
+    and termination when ``d > deep_penetration_ratio * r`` (neither when
+    ``terminate_on_deep_penetration`` is off).
+
+    Args:
+        positions: (n, 3) [m]; velocities: (n, 3) [m/s], clipped to the action bound;
+        axes: (n, 3); geometry: (n, 3) rows [throat, mouth, length] [m].
+    """
+    positions = positions + task.time_step * clip_velocity(velocities, task.action_bound)
+    depth, normal = _penetration(positions, axes, geometry, task)
+    distance = np.linalg.norm(positions, axis=1)
+    reached = distance < task.success_distance
+    deep = depth > task.deep_penetration_ratio * task.sphere_radius
+    force_sq = (depth / task.sphere_radius) ** 2
+    rewards = (
+        -task.step_cost_scale * (distance + task.force_penalty_weight * force_sq)
+        + task.success_bonus * reached
+        - task.deep_penetration_penalty * (deep & task.terminate_on_deep_penetration)
+    )
+    terminated = reached | (deep & task.terminate_on_deep_penetration)
+    return StepResult(
+        positions=positions,
+        observations=observe(positions, depth, normal, task),
+        rewards=rewards,
+        reached=reached,
+        deep=deep,
+        terminated=terminated,
+    )
+
+
+def straight_path_blocked(
+    positions: np.ndarray, axes: np.ndarray, geometry: np.ndarray, task: FunnelTask
+) -> np.ndarray:
+    """(n,) bool: the straight segment from each start to the target goes deep into the wall.
+
+    These are the starts "behind the wall", from which only sliding along it reaches the
+    target. The segment is sampled every 5 mm or finer.
+    """
+    samples = int(np.ceil(np.linalg.norm(positions, axis=1).max(initial=0.0) / 0.005)) + 1
+    blocked = np.zeros(len(positions), dtype=bool)
+    for fraction in np.linspace(0.0, 1.0, samples):
+        depth, _ = _penetration(fraction * positions, axes, geometry, task)
+        blocked |= depth > task.deep_penetration_ratio * task.sphere_radius
+    return blocked
+
+
+def _spaces(task: FunnelTask) -> tuple[gym.spaces.Box, gym.spaces.Box]:
+    high = np.array([np.inf] * 3 + [1.0] * 3, dtype=np.float32)
+    observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
+    bound = np.float32(task.action_bound)
+    action_space = gym.spaces.Box(-bound, bound, shape=(3,), dtype=np.float32)
+    return observation_space, action_space
+
+
+class FunnelSphereEnv(gym.Env):
+    """A haptic-sensing sphere moving through a rigid analytic funnel to the target.
+
+    ## Action space
+    ``Box(-action_bound, action_bound, (3,), float32)``: the sphere's velocity [m/s]; its norm is
+    also clipped to ``action_bound``. The sphere moves ``x_next = x + dt v``.
+
+    ## Observation space
+    ``Box((6,), float32)``: ``[target - x (3) [m], (d / r) n (3) [-]]`` with ``d`` the depth of
+    the sphere into the wall and ``n`` the unit direction that pushes it out (the normalized
+    contact force); the force part lies in [-1, 1].
+
+    ## Rewards
+    Per step ``-||x - target||`` (times ``step_length / reference_step_length``, 1 by default),
+    ``+5`` on reaching the target, ``-10`` for a penetration deeper than ``0.5 r``. The penalty
+    task (Baseline 2) also subtracts ``force_penalty_weight (d / r)^2`` per step.
+
+    ## Starting state
+    The funnel axis is uniform on the unit sphere, the sphere uniform in the 1 m box around the
+    target; starts deeper than ``0.5 r`` in the wall or within ``epsilon`` of the target are
+    drawn again. All from ``self.np_random``.
+
+    ## Episode end
+    Terminated when ``||x - target|| < epsilon`` (success) or ``d > 0.5 r`` (unless the task
+    keeps going after deep penetration); truncated after ``max_episode_steps`` steps.
+
+    ## Arguments
+    ``geometry``: a :class:`FunnelGeometry`; ``task``: a :class:`FunnelTask`.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self, geometry: FunnelGeometry = WIDE_FUNNEL, task: FunnelTask | None = None
+    ) -> None:
+        self.task = task or FunnelTask()
+        self.geometry = geometry
+        self.observation_space, self.action_space = _spaces(self.task)
+        self._position = np.zeros((1, 3))
+        self._axis = np.array([[0.0, 0.0, 1.0]])
+        self._geometry_row = geometry_rows(geometry, 1)
+        self._steps = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._geometry_row = geometry_rows(self.geometry, 1)
+        self._position, self._axis = sample_starts(self.np_random, 1, self._geometry_row, self.task)
+        self._steps = 0
+        depth, normal = _penetration(self._position, self._axis, self._geometry_row, self.task)
+        return observe(self._position, depth, normal, self.task)[0], {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        velocity = np.asarray(action, dtype=np.float64).reshape(1, 3)
+        result = step_spheres(self._position, velocity, self._axis, self._geometry_row, self.task)
+        self._position = result.positions
+        self._steps += 1
+        terminated = bool(result.terminated[0])
+        truncated = not terminated and self._steps >= self.task.max_episode_steps
+        info = {"reached": bool(result.reached[0]), "deep_penetration": bool(result.deep[0])}
+        return result.observations[0], float(result.rewards[0]), terminated, truncated, info
+
+
+class BatchedFunnelVecEnv(VecEnv):
+    """``num_envs`` funnel spheres stepped together in numpy, as a stable-baselines3 VecEnv.
+
+    Same dynamics, rewards, starts and episode ends as :class:`FunnelSphereEnv`; episodes reset
+    automatically (``infos[i]["terminal_observation"]`` and ``"TimeLimit.truncated"`` as sb3
+    expects). :meth:`set_geometry` changes the funnel of episodes started afterwards, for the
+    curriculum.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        geometry: FunnelGeometry = WIDE_FUNNEL,
+        task: FunnelTask | None = None,
+        seed: int | None = None,
+    ) -> None:
+        self.task = task or FunnelTask()
+        self.geometry = geometry
+        self.render_mode = None
+        observation_space, action_space = _spaces(self.task)
+        super().__init__(num_envs, observation_space, action_space)
+        self._rng = np.random.default_rng(seed)
+        self._geometry_rows = geometry_rows(geometry, num_envs)
+        self._positions = np.zeros((num_envs, 3))
+        self._axes = np.tile([0.0, 0.0, 1.0], (num_envs, 1))
+        self._steps = np.zeros(num_envs, dtype=np.int64)
+        self._actions = np.zeros((num_envs, 3))
+
+    def set_geometry(self, geometry: FunnelGeometry) -> None:
+        self.geometry = geometry
+
+    def _start(self, indices: np.ndarray) -> np.ndarray:
+        self._geometry_rows[indices] = geometry_rows(self.geometry, indices.size)
+        self._positions[indices], self._axes[indices] = sample_starts(
+            self._rng, indices.size, self._geometry_rows[indices], self.task
+        )
+        self._steps[indices] = 0
+        depth, normal = _penetration(
+            self._positions[indices], self._axes[indices], self._geometry_rows[indices], self.task
+        )
+        return observe(self._positions[indices], depth, normal, self.task)
+
+    def reset(self) -> np.ndarray:
+        if self._seeds[0] is not None:
+            self._rng = np.random.default_rng(self._seeds[0])
+        self._reset_seeds()
+        self._reset_options()
+        return self._start(np.arange(self.num_envs))
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 3)
+
+    def step_wait(self):
+        result = step_spheres(
+            self._positions, self._actions, self._axes, self._geometry_rows, self.task
+        )
+        self._positions = result.positions
+        self._steps += 1
+        truncated = ~result.terminated & (self._steps >= self.task.max_episode_steps)
+        dones = result.terminated | truncated
+        observations = result.observations
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        done_indices = np.flatnonzero(dones)
+        for i in done_indices:
+            infos[i] = {
+                "terminal_observation": observations[i].copy(),
+                "TimeLimit.truncated": bool(truncated[i]),
+                "reached": bool(result.reached[i]),
+                "deep_penetration": bool(result.deep[i]),
+            }
+        if done_indices.size:
+            observations[done_indices] = self._start(done_indices)
+        return observations, result.rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        return [
+            getattr(self, method_name)(*method_args, **method_kwargs)
+            for _ in self._get_indices(indices)
+        ]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+gym.register(id=ENV_ID, entry_point="training.funnel_env:FunnelSphereEnv")
