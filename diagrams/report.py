@@ -133,6 +133,7 @@ def write_reports(
         "trials": len(records),
         "cells": cells,
     }
+    summary["errors"] = error_messages(records)
     if sweep:
         plots = []
         for task in _unique(cell["task"] for cell in cells):
@@ -148,8 +149,31 @@ def write_reports(
         ]
         table = table1_markdown(cells, config)
     (out_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
-    (out_dir / TABLE_FILE).write_text(table)
+    (out_dir / TABLE_FILE).write_text("\n".join([table, *_errors_markdown(summary["errors"])]))
     return summary
+
+
+def error_messages(records: Iterable[dict]) -> list[dict]:
+    """Distinct messages of the trials that raised or hung, most frequent first, each with
+    its count and the key of one such trial (to rerun it alone)."""
+    messages: dict[str, dict] = {}
+    for record in records:
+        if record.get("error"):
+            entry = messages.setdefault(
+                record["error"], {"message": record["error"], "count": 0, "example": record["key"]}
+            )
+            entry["count"] += 1
+    return sorted(messages.values(), key=lambda entry: -entry["count"])
+
+
+def _errors_markdown(errors: Sequence[dict], shown: int = 10) -> list[str]:
+    if not errors:
+        return []
+    lines = ["## Trials that raised or hung", ""]
+    lines += [f"- {e['count']} x `{e['message']}` (e.g. `{e['example']}`)" for e in errors[:shown]]
+    if len(errors) > shown:
+        lines.append(f"- ... {len(errors) - shown} more distinct messages in summary.json")
+    return lines + [""]
 
 
 def _unique(values: Iterable) -> list:

@@ -147,6 +147,7 @@ def test_raising_trial_is_recorded_and_the_batch_finishes(tmp_path):
     failed = [r for r in records if r["trial_index"] == 1]
     assert all(r["failure"] == "error" and not r["success"] for r in failed)
     assert all("RuntimeError: cloth exploded in" in r["error"] for r in failed)
+    assert "2 x `RuntimeError: cloth exploded in tube" in (tmp_path / TABLE_FILE).read_text()
     assert all(r["error"] is None for r in records if r["trial_index"] != 1)
     assert "1 error" in (tmp_path / TABLE_FILE).read_text()
 
