@@ -1,0 +1,227 @@
+"""The guide path of the leading sensor: a spline through the centroids of garment loops.
+
+Paper, section IV: "interpolating cartesian splines formed by connecting the centroids of
+user-defined vertex loops on the garment ... As these vertices move during simulation,
+the control curve is re-computed and the task target is updated." The control points are
+the hand's position when control starts, the centroid of each route loop, and one point
+`exit_offset` [m] beyond the last loop along the normal of a plane fitted to it (pointing
+along the route, out of the garment), so that the hand leaves through the loop. The
+spline is a centripetal Catmull-Rom curve (no cusps, passes through every point). The
+cloth tube uses fixed control points instead (a straight path).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+def loop_centroid(vertex_positions: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Mean (3,) [m] of the vertices (N, 3) [m] indexed by `loop`."""
+    return vertex_positions[loop].mean(axis=0)
+
+
+def fit_loop_plane(points: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid (3,) [m] and unit normal (3,) of the least-squares plane through `points`
+    (n >= 3, 3) [m], the normal oriented to have a non-negative component along
+    `direction` (3,)."""
+    centroid = points.mean(axis=0)
+    normal = np.linalg.svd(points - centroid)[2][-1]
+    if normal @ direction < 0:
+        normal = -normal
+    return centroid, normal
+
+
+def guide_control_points(
+    start: np.ndarray,
+    vertex_positions: np.ndarray,
+    route_loops: list[np.ndarray],
+    exit_offset: float,
+) -> np.ndarray:
+    """Control points (P, 3) [m]: `start` (3,), the centroid of each loop of
+    `route_loops` (vertex index arrays into `vertex_positions` (N, 3)), then, if
+    `exit_offset` > 0 [m], the last centroid moved that far along its loop's plane normal
+    (oriented from the previous control point toward the last loop)."""
+    points = [np.asarray(start, dtype=float)]
+    points += [loop_centroid(vertex_positions, loop) for loop in route_loops]
+    if exit_offset > 0:
+        last_loop = vertex_positions[route_loops[-1]]
+        centroid, normal = fit_loop_plane(last_loop, points[-1] - points[-2])
+        points.append(centroid + exit_offset * normal)
+    return np.array(points)
+
+
+def catmull_rom(points: np.ndarray, samples_per_segment: int) -> np.ndarray:
+    """Samples (samples_per_segment * (P - 1) + 1, 3) [m] of the centripetal Catmull-Rom
+    spline through `points` (P >= 2, 3) [m], ends extended by reflection."""
+    padded = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
+    chords = np.linalg.norm(np.diff(padded, axis=0), axis=1)
+    # A zero chord (coincident points) would make the knot spacing singular.
+    knots = np.concatenate([[0.0], np.cumsum(np.maximum(chords, 1e-9) ** 0.5)])
+    fractions = np.linspace(0.0, 1.0, samples_per_segment, endpoint=False)[:, None]
+    samples = []
+    for i in range(1, len(padded) - 2):
+        p0, p1, p2, p3 = padded[i - 1 : i + 3]
+        t0, t1, t2, t3 = knots[i - 1 : i + 3]
+        t = t1 + fractions * (t2 - t1)
+        a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0)
+        a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1)
+        a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2)
+        b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0)
+        b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1)
+        samples.append(((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1))
+    samples.append(points[-1:])
+    return np.vstack(samples)
+
+
+def arc_lengths(curve: np.ndarray) -> np.ndarray:
+    """Cumulative arc length (M,) [m] of the polyline `curve` (M, 3) [m]."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
+
+
+def point_at_arc_length(curve: np.ndarray, lengths: np.ndarray, s: float) -> np.ndarray:
+    """Point (3,) [m] of the polyline `curve` (M, 3) at arc length `s` [m], clamped to
+    the ends; `lengths` from `arc_lengths(curve)`."""
+    return np.array([np.interp(s, lengths, curve[:, k]) for k in range(3)])
+
+
+class GuidePath(LeafSystem):
+    """The leading sensor's target, running ahead of it along the guide spline.
+
+    Input ports: `vertex_positions` (3N) [m] (unused with `fixed_points`),
+    `sensor_positions` (3S) [m] (row 0, the leading sensor, is the hand).
+    Output ports: `leading_target` (3) [m]; `guide_curve` (3M) [m], M =
+    `num_curve_samples` points equally spaced in arc length along the current spline
+    (for drawing).
+
+    Give exactly one of `route_loops` (vertex index arrays, in route order: the spline is
+    recomputed from the moving cloth) or `fixed_points` ((P >= 2, 3) [m]: a spline through
+    these points only, e.g. two points for the straight path of the cloth tube).
+
+    Discrete state `[progress s [m], started, start (3) [m]]`, updated every `time_step`
+    [s]. At the first update at or after `control_start_time` [s] the hand's position
+    becomes the spline's first control point (before that the current hand position is
+    used). From then on, each update in which the hand is within `advance_radius` [m] of
+    the path point at `s`, `s` advances by `advance_step` [m] (up to the path's end). The
+    target is the path point at `s + lookahead` [m], clamped to the end.
+    """
+
+    def __init__(
+        self,
+        num_vertices: int,
+        num_sensors: int,
+        route_loops: list[np.ndarray] | None = None,
+        fixed_points: np.ndarray | None = None,
+        *,
+        time_step: float = 0.01,
+        control_start_time: float = 4.0,
+        exit_offset: float = 0.1,
+        advance_radius: float = 0.1,
+        advance_step: float = 0.01,
+        lookahead: float = 0.1,
+        num_curve_samples: int = 64,
+    ):
+        super().__init__()
+        if (route_loops is None) == (fixed_points is None):
+            raise ValueError("give exactly one of route_loops or fixed_points")
+        if route_loops is not None:
+            if not route_loops:
+                raise ValueError("route_loops is empty")
+            self._route_loops = [np.asarray(loop, dtype=np.int64) for loop in route_loops]
+            for loop in self._route_loops:
+                if loop.ndim != 1 or loop.size < 3:
+                    raise ValueError("every route loop needs at least 3 vertex indices")
+                if loop.min() < 0 or loop.max() >= num_vertices:
+                    raise ValueError(f"a route loop indexes outside the {num_vertices} vertices")
+            self._fixed_points = None
+        else:
+            self._fixed_points = np.asarray(fixed_points, dtype=float)
+            if self._fixed_points.ndim != 2 or self._fixed_points.shape[1] != 3:
+                raise ValueError("fixed_points must have shape (P, 3)")
+            if len(self._fixed_points) < 2:
+                raise ValueError("fixed_points needs at least two points")
+            self._route_loops = None
+        if not time_step > 0 or advance_radius <= 0 or advance_step <= 0 or lookahead < 0:
+            raise ValueError(
+                "time_step, advance_radius and advance_step must be positive, lookahead >= 0"
+            )
+        if num_curve_samples < 2:
+            raise ValueError("num_curve_samples must be at least 2")
+        self._time_step = float(time_step)
+        self._control_start_time = float(control_start_time)
+        self._exit_offset = float(exit_offset)
+        self._advance_radius = float(advance_radius)
+        self._advance_step = float(advance_step)
+        self._lookahead = float(lookahead)
+        self._num_curve_samples = int(num_curve_samples)
+
+        self._vertex_positions_port = self.DeclareVectorInputPort(
+            name="vertex_positions", size=3 * num_vertices
+        )
+        self._sensor_positions_port = self.DeclareVectorInputPort(
+            name="sensor_positions", size=3 * num_sensors
+        )
+        self._state_index = self.DeclareDiscreteState(5)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=self._time_step, offset_sec=0.0, update=self._update
+        )
+        self._leading_target_port = self.DeclareVectorOutputPort(
+            name="leading_target", size=3, calc=self._calc_leading_target
+        )
+        self._guide_curve_port = self.DeclareVectorOutputPort(
+            name="guide_curve", size=3 * self._num_curve_samples, calc=self._calc_guide_curve
+        )
+
+    def get_vertex_positions_input_port(self):
+        return self._vertex_positions_port
+
+    def get_sensor_positions_input_port(self):
+        return self._sensor_positions_port
+
+    def get_leading_target_output_port(self):
+        return self._leading_target_port
+
+    def get_guide_curve_output_port(self):
+        return self._guide_curve_port
+
+    def _hand(self, context) -> np.ndarray:
+        return self._sensor_positions_port.Eval(context)[:3]
+
+    def _curve(self, context, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Dense samples (M', 3) [m] of the current spline and their arc lengths."""
+        if self._fixed_points is not None:
+            points = self._fixed_points
+        else:
+            vertices = self._vertex_positions_port.Eval(context).reshape(-1, 3)
+            points = guide_control_points(start, vertices, self._route_loops, self._exit_offset)
+        curve = catmull_rom(points, samples_per_segment=32)
+        return curve, arc_lengths(curve)
+
+    def _start(self, context, state: np.ndarray) -> np.ndarray:
+        return state[2:5] if state[1] else self._hand(context)
+
+    def _update(self, context, discrete_state):
+        state = context.get_discrete_state(self._state_index).value().copy()
+        # Half a step of slack: periodic event times carry rounding error.
+        if context.get_time() < self._control_start_time - 0.5 * self._time_step:
+            return
+        hand = self._hand(context)
+        if not state[1]:
+            state[:] = [0.0, 1.0, *hand]
+        curve, lengths = self._curve(context, state[2:5])
+        progress_point = point_at_arc_length(curve, lengths, state[0])
+        if np.linalg.norm(hand - progress_point) < self._advance_radius:
+            state[0] = min(state[0] + self._advance_step, lengths[-1])
+        discrete_state.set_value(self._state_index, state)
+
+    def _calc_leading_target(self, context, output):
+        state = context.get_discrete_state(self._state_index).value()
+        curve, lengths = self._curve(context, self._start(context, state))
+        output.SetFromVector(point_at_arc_length(curve, lengths, state[0] + self._lookahead))
+
+    def _calc_guide_curve(self, context, output):
+        state = context.get_discrete_state(self._state_index).value()
+        curve, lengths = self._curve(context, self._start(context, state))
+        even = np.linspace(0.0, lengths[-1], self._num_curve_samples)
+        samples = np.column_stack([np.interp(even, lengths, curve[:, k]) for k in range(3)])
+        output.SetFromVector(samples.ravel())
