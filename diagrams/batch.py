@@ -24,6 +24,7 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import time
 import traceback
@@ -199,6 +200,14 @@ def run_guarded(trial_fn: Callable[[TrialSpec], dict], spec: TrialSpec) -> dict:
         missing = [name for name in RESULT_FIELDS if name not in result]
         if missing:
             raise BatchError(f"trial function returned no {', '.join(missing)}")
+        record = spec_fields(spec)
+        record.update({name: value for name, value in result.items() if name not in record})
+        if result.get("friction") is not None:
+            record["friction"] = result["friction"]
+        record.setdefault("initial_condition", None)
+        record.setdefault("error", None)
+        # The form the record has when read back from trials.jsonl (lists, plain numbers).
+        return json.loads(json.dumps(record, default=_plain))
     except Exception as error:  # any failure of one trial is recorded
         frame = traceback.extract_tb(error.__traceback__)[-1]
         message = (
@@ -206,13 +215,13 @@ def run_guarded(trial_fn: Callable[[TrialSpec], dict], spec: TrialSpec) -> dict:
             f"(at {Path(frame.filename).name}:{frame.lineno} in {frame.name})"
         )
         return failure_record(spec, "error", message, time.perf_counter() - start)
-    record = spec_fields(spec)
-    record.update({name: value for name, value in result.items() if name not in record})
-    if result.get("friction") is not None:
-        record["friction"] = result["friction"]
-    record.setdefault("initial_condition", None)
-    record.setdefault("error", None)
-    return record
+
+
+def _plain(value):
+    """numpy scalars and arrays as JSON values."""
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    raise TypeError(f"a trial result holds {type(value).__name__}, which JSON cannot store")
 
 
 def _limit_threads() -> None:
@@ -270,15 +279,6 @@ class TrialJournal:
 
     def close(self) -> None:
         self._file.close()
-
-
-def read_records(out_dir: Path) -> dict[str, dict]:
-    """The records of `out_dir/trials.jsonl` by key (empty if there is none)."""
-    if not (out_dir / TRIALS_FILE).exists():
-        return {}
-    journal = TrialJournal(out_dir)
-    journal.close()
-    return journal.records
 
 
 def run_batch(
@@ -364,6 +364,8 @@ class _ProgressBar:
 
 def _worker_main(connection, trial_fn: Callable[[TrialSpec], dict]) -> None:
     """Worker process: run the specs it receives until it receives None."""
+    # Ctrl-C reaches the whole process group; the parent alone handles it (and kills us).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _limit_threads()
     try:
         while (spec := connection.recv()) is not None:

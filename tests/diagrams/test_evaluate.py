@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from diagrams.batch import (
@@ -17,6 +18,7 @@ from diagrams.batch import (
     make_specs,
     parse_frictions,
     run_batch,
+    run_guarded,
     trial_seed,
 )
 from diagrams.evaluate import evaluate, main
@@ -221,3 +223,15 @@ def test_cli_rejects_bad_arguments_with_a_message(argv, message, capsys):
         main(argv)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_results_become_plain_json_records_or_errors():
+    spec = make_specs(["tube"], ["haptic"], 1, 0)[0]
+    result = fake_trial(spec)
+    dut = run_guarded(lambda _: {**result, "max_normalized_force": np.float32(0.5)}, spec)
+    assert dut["max_normalized_force"] == 0.5 and dut["error"] is None
+    assert json.loads(json.dumps(dut)) == dut
+    dut = run_guarded(lambda _: {**result, "initial_condition": object()}, spec)
+    assert dut["failure"] == "error" and "JSON cannot store" in dut["error"]
+    dut = run_guarded(lambda _: {"success": True}, spec)
+    assert dut["failure"] == "error" and "returned no time_to_completion" in dut["error"]
