@@ -203,10 +203,20 @@ def test_ray_backend_gives_the_local_records(tmp_path):
         remote = run_batch(
             specs, tmp_path / "ray", trial_fn=fake_trial, backend="ray", workers=2, progress=False
         )
+        hung = run_batch(
+            make_specs(["tube"], CONTROLLERS, trials=2, seed=0),
+            tmp_path / "ray_hang",
+            trial_fn=hanging_trial,
+            backend="ray",
+            workers=2,
+            trial_timeout=2.0,
+            progress=False,
+        )
     finally:
         ray.shutdown()
     assert without_wall_times(remote) == without_wall_times(local)
     assert len(journal_lines(tmp_path / "ray")) == len(specs)
+    assert [r["failure"] == "hang" for r in hung] == [False, False, True, False]
 
 
 @pytest.mark.parametrize(
