@@ -54,7 +54,7 @@ class HapticIK(LeafSystem):
         settle_time: float = 2.0,
         interpolation_time: float = 2.0,
         leading_weight: float = 40.0,
-        damping: float = 1e-4,
+        damping: float = 1e-3,
         iterations: int = 1,
         solver: str = "clarabel",
     ):
