@@ -30,8 +30,6 @@ Command line::
     python -m models.garments render FILE.obj|FILE.yaml|tube|jacket|shorts|tshirt --output PNG
 """
 
-from __future__ import annotations
-
 import argparse
 import io
 import json
