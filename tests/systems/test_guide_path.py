@@ -1,0 +1,130 @@
+"""The guide spline through loop centroids and the target that runs ahead of the hand."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from systems.guide_path import (
+    GuidePath,
+    arc_lengths,
+    catmull_rom,
+    fit_loop_plane,
+    guide_control_points,
+)
+
+LOOP_SIZE = 12
+
+
+def ring(center, radius=0.1, normal_axis=2):
+    """A loop of LOOP_SIZE vertices around `center`, in the plane normal to an axis."""
+    angles = np.linspace(0, 2 * np.pi, LOOP_SIZE, endpoint=False)
+    a, b = [k for k in range(3) if k != normal_axis]
+    points = np.tile(np.asarray(center, dtype=float), (LOOP_SIZE, 1))
+    points[:, a] += radius * np.cos(angles)
+    points[:, b] += radius * np.sin(angles)
+    return points
+
+
+def sleeve(offset=(0.0, 0.0, 0.0)):
+    """Two loops along +x (an opening and a cuff) and their vertex index arrays."""
+    vertices = np.vstack([ring([0.3, 0, 0], normal_axis=0), ring([0.7, 0, 0], normal_axis=0)])
+    loops = [np.arange(LOOP_SIZE), np.arange(LOOP_SIZE, 2 * LOOP_SIZE)]
+    return vertices + np.asarray(offset), loops
+
+
+def test_catmull_rom_passes_through_its_points():
+    points = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [2, 1, 1.0]])
+    curve = catmull_rom(points, samples_per_segment=10)
+    np.testing.assert_allclose(curve[::10], points, atol=1e-12)
+    straight = catmull_rom(np.array([[0, 0, 0], [0, 0, 2.0]]), 8)
+    np.testing.assert_allclose(straight[:, :2], 0.0, atol=1e-12)
+    assert arc_lengths(straight)[-1] == pytest.approx(2.0)
+
+
+def test_control_points_exit_beyond_the_last_loop():
+    vertices, loops = sleeve()
+    points = guide_control_points(np.zeros(3), vertices, loops, exit_offset=0.1)
+    expected = [[0, 0, 0], [0.3, 0, 0], [0.7, 0, 0], [0.8, 0, 0]]
+    np.testing.assert_allclose(points, expected, atol=1e-12)
+    centroid, normal = fit_loop_plane(vertices[loops[1]], np.array([-1.0, 0, 0]))
+    np.testing.assert_allclose(normal, [-1, 0, 0], atol=1e-12)
+
+
+def drive(dut, hand_positions, vertices, start_time=0.0):
+    """Run `dut` from `start_time`, the hand following `hand_positions(target)` each step."""
+    simulator = Simulator(dut)
+    context = simulator.get_mutable_context()
+    context.SetTime(start_time)
+    dut.get_vertex_positions_input_port().FixValue(context, vertices.ravel())
+    hand = np.zeros(3)
+    targets = []
+    for k in range(1, 200):
+        dut.get_sensor_positions_input_port().FixValue(context, hand)
+        target = dut.get_leading_target_output_port().Eval(context).copy()
+        targets.append(target)
+        hand = hand_positions(hand, target)
+        simulator.AdvanceTo(start_time + 0.01 * k)
+    return np.array(targets), context
+
+
+def test_fixed_straight_path_target_advances_ahead_of_a_following_hand():
+    dut = GuidePath(
+        num_vertices=1, num_sensors=1, fixed_points=[[0, 0, 0], [1.0, 0, 0]],
+        control_start_time=0.0, lookahead=0.1, advance_step=0.01,
+    )  # fmt: skip
+
+    # The hand moves toward the target at 0.3 m/s.
+    def follow(hand, target):
+        step = target - hand
+        return hand + step * min(1.0, 0.003 / max(np.linalg.norm(step), 1e-12))
+
+    targets, _ = drive(dut, follow, np.zeros(3))
+    np.testing.assert_allclose(targets[:, 1:], 0.0, atol=1e-12)
+    assert np.all(np.diff(targets[:, 0]) >= -1e-12), "the target only moves forward"
+    assert targets[0, 0] == pytest.approx(0.1)
+    assert targets[-1, 0] > 0.5
+
+
+def test_target_waits_for_a_stuck_hand():
+    dut = GuidePath(
+        num_vertices=1, num_sensors=1, fixed_points=[[0, 0, 0], [1.0, 0, 0]],
+        control_start_time=0.0, advance_radius=0.1, lookahead=0.05,
+    )  # fmt: skip
+    targets, context = drive(dut, lambda hand, target: hand, np.zeros(3))
+    # The progress point stops once it is advance_radius ahead of the still hand.
+    assert targets[-1, 0] == pytest.approx(0.1 + 0.05, abs=0.011)
+
+
+def test_nothing_advances_before_control_starts():
+    vertices, loops = sleeve()
+    dut = GuidePath(len(vertices), 1, route_loops=loops, control_start_time=4.0)
+    targets, context = drive(dut, lambda hand, target: hand, vertices)
+    np.testing.assert_allclose(targets, np.tile([0.1, 0, 0], (len(targets), 1)), atol=1e-12)
+    assert context.get_discrete_state_vector().value()[0] == 0.0, "no progress yet"
+
+
+def test_spline_follows_moving_loops():
+    vertices, loops = sleeve()
+    dut = GuidePath(len(vertices), 2, route_loops=loops, control_start_time=0.0)
+    context = dut.CreateDefaultContext()
+    dut.get_sensor_positions_input_port().FixValue(context, np.zeros(6))
+    samples = []
+    for offset in ([0, 0, 0], [0, 0.2, -0.1]):
+        dut.get_vertex_positions_input_port().FixValue(context, sleeve(offset)[0].ravel())
+        curve = dut.get_guide_curve_output_port().Eval(context).reshape(-1, 3)
+        assert len(curve) == 64
+        np.testing.assert_allclose(curve[0], 0.0, atol=1e-12)
+        np.testing.assert_allclose(curve[-1], np.array([0.8, 0, 0]) + offset, atol=1e-12)
+        for centroid in (np.array([0.3, 0, 0]) + offset, np.array([0.7, 0, 0]) + offset):
+            assert np.linalg.norm(curve - centroid, axis=1).min() < 0.02
+        samples.append(curve)
+    assert not np.allclose(samples[0], samples[1])
+
+
+def test_bad_configuration_is_rejected():
+    with pytest.raises(ValueError, match="exactly one"):
+        GuidePath(10, 1)
+    with pytest.raises(ValueError, match="outside"):
+        GuidePath(10, 1, route_loops=[np.arange(8, 12)])
+    with pytest.raises(ValueError, match="at least two"):
+        GuidePath(10, 1, fixed_points=[[0, 0, 0]])

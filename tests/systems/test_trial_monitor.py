@@ -1,0 +1,132 @@
+"""The trial monitor decides success, torn, timeout and unstable on hand-made inputs."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator, SimulatorStatus
+
+from systems.trial_monitor import TrialMonitor, TrialOutcome, exit_plane_coordinates
+
+LOOP_SIZE = 16
+NUM_SENSORS = 2
+CONTROL_START = 1.0
+
+
+def cuff_and_opening():
+    """An opening ring at z = -0.5 and the cuff (last loop) ring at z = 0, radius 0.1 m."""
+    angles = np.linspace(0, 2 * np.pi, LOOP_SIZE, endpoint=False)
+    ring = np.column_stack([0.1 * np.cos(angles), 0.1 * np.sin(angles), np.zeros(LOOP_SIZE)])
+    vertices = np.vstack([ring + [0, 0, -0.5], ring])
+    return vertices, np.arange(LOOP_SIZE), np.arange(LOOP_SIZE, 2 * LOOP_SIZE)
+
+
+class Trial:
+    """A monitor whose inputs are set by the test before each step of 0.01 s."""
+
+    def __init__(self, previous=True, **kwargs):
+        self.vertices, opening, cuff = cuff_and_opening()
+        self.dut = TrialMonitor(
+            len(self.vertices),
+            NUM_SENSORS,
+            cuff,
+            opening if previous else None,
+            control_start_time=CONTROL_START,
+            control_duration=2.0,
+            **kwargs,
+        )
+        self.simulator = Simulator(self.dut)
+        self.simulator.set_monitor(self.dut.monitor)
+        self.context = self.simulator.get_mutable_context()
+        self.set(hand=[0, 0, -0.3])
+
+    def set(self, hand, forces=None, strain=0.05, status=0.0):
+        dut, context = self.dut, self.context
+        sensors = np.vstack([hand, [0, 0, -0.6]])
+        forces = np.zeros((NUM_SENSORS, 3)) if forces is None else np.asarray(forces)
+        dut.get_sensor_positions_input_port().FixValue(context, sensors.ravel())
+        dut.get_haptic_forces_input_port().FixValue(context, forces.ravel())
+        dut.get_vertex_positions_input_port().FixValue(context, self.vertices.ravel())
+        dut.get_max_edge_strain_input_port().FixValue(context, [strain])
+        dut.get_cloth_status_input_port().FixValue(context, [status])
+
+    def run(self, until):
+        status = self.simulator.AdvanceTo(until)
+        return self.outcome(), status
+
+    def outcome(self) -> TrialOutcome:
+        return self.dut.get_trial_outcome_output_port().Eval(self.context)
+
+
+def test_exit_plane_coordinates():
+    vertices, _, cuff = cuff_and_opening()
+    along, lateral, radius = exit_plane_coordinates(
+        np.array([0.03, 0.04, 0.2]), vertices[cuff], np.array([0, 0, 1.0])
+    )
+    assert (along, lateral, radius) == pytest.approx((0.2, 0.05, 0.1))
+
+
+@pytest.mark.parametrize("previous", [True, False])
+def test_success_when_the_hand_passes_out_through_the_last_loop(previous):
+    trial = Trial(previous=previous)
+    outcome, _ = trial.run(CONTROL_START + 0.5)
+    assert not outcome.decided
+    trial.set(hand=[0.0, 0.02, 0.05])
+    outcome, status = trial.run(CONTROL_START + 1.5)
+    assert outcome.decided and outcome.success and outcome.failure is None
+    assert outcome.time_to_completion == pytest.approx(0.5, abs=0.011)
+    assert status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
+    assert trial.context.get_time() < CONTROL_START + 0.6, "the monitor stopped the run"
+
+
+def test_passing_outside_the_loop_is_no_success():
+    trial = Trial()
+    trial.run(CONTROL_START + 0.2)
+    trial.set(hand=[0.5, 0.0, 0.05])  # beyond the cuff's plane but far from its axis
+    outcome, _ = trial.run(CONTROL_START + 2.5)
+    assert outcome.decided and not outcome.success and outcome.failure == "timeout"
+    assert outcome.time_to_completion is None
+
+
+def test_starting_beyond_the_loop_is_no_success():
+    trial = Trial()
+    trial.set(hand=[0.0, 0.0, 0.05])
+    outcome, _ = trial.run(CONTROL_START + 2.5)
+    assert outcome.failure == "timeout"
+
+
+@pytest.mark.parametrize(
+    "inputs",
+    [
+        {"forces": [[0.0, 0.0, 0.0], [0.8, 0.0, 0.7]]},  # |f| = 1.06 F_max on a trailing sensor
+        {"strain": 1.5},
+    ],
+)
+def test_torn(inputs):
+    trial = Trial(strain_limit=1.0)
+    trial.set(hand=[0, 0, -0.3], **inputs)
+    outcome, _ = trial.run(CONTROL_START - 0.5)
+    assert not outcome.decided, "tearing counts only during control"
+    outcome, _ = trial.run(CONTROL_START + 0.5)
+    assert outcome.decided and outcome.failure == "torn" and not outcome.success
+    assert trial.context.get_time() == pytest.approx(CONTROL_START, abs=0.011)
+
+
+def test_max_force_is_recorded():
+    trial = Trial()
+    trial.set(hand=[0, 0, -0.3], forces=[[0.3, 0.0, 0.4], [0.0, 0.0, 0.1]])
+    outcome, _ = trial.run(CONTROL_START + 0.2)
+    assert outcome.max_normalized_force == pytest.approx(0.5)
+
+
+def test_unstable_at_any_time():
+    trial = Trial()
+    trial.set(hand=[0, 0, -0.3], status=1.0)
+    outcome, _ = trial.run(0.5)
+    assert outcome.decided and outcome.failure == "unstable"
+    assert trial.context.get_time() < 0.1
+
+
+def test_bad_loops_are_rejected():
+    with pytest.raises(ValueError, match="last_loop indexes outside"):
+        TrialMonitor(10, 1, np.arange(8, 12))
+    with pytest.raises(ValueError, match="at least 3"):
+        TrialMonitor(10, 1, np.arange(2))
