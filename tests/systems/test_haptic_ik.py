@@ -3,13 +3,18 @@
 import cvxpy as cp
 import numpy as np
 import pytest
+from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 from scipy.optimize import least_squares
 
+from models.manipulators import manipulator_path
+from systems.guide_path import GuidePath
 from systems.haptic_ik import HapticIK
-from systems.manipulator import add_manipulator, place_sensors
+from systems.haptic_policy import LinearController
+from systems.manipulator import ManipulatorGeometry, add_manipulator, place_sensors
 
 LEADING_WEIGHT = 40.0
 DAMPING = 1e-3
@@ -163,11 +168,51 @@ def test_bad_configuration_is_rejected(arm):
         HapticIK(plant, sensors, q_rest, q_rest, solver="gradient descent")
     builder = DiagramBuilder()
     floating, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    from pydrake.multibody.parsing import Parser
-
-    from models.manipulators import manipulator_path
-
     Parser(floating).AddModels(str(manipulator_path("sphere")))
     floating.Finalize()
     with pytest.raises(ValueError, match="welded"):
         HapticIK(floating, place_sensors(floating, scene_graph, 0.05), np.zeros(10), np.zeros(10))
+
+
+@pytest.mark.parametrize("limb, leading_body", [("arm", None), ("upper_body", "right_hand")])
+def test_closed_loop_hand_follows_a_straight_guide_path(limb, leading_body):
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    add_manipulator(plant, limb)
+    plant.Finalize()
+    sensors = place_sensors(plant, scene_graph, 0.05, leading_body)
+    q_rest = np.zeros(plant.num_positions())
+    elbow = plant.GetJointByName("elbow" if limb == "arm" else "right_elbow")
+    q_rest[elbow.position_start()] = 0.5
+    geometry = builder.AddSystem(ManipulatorGeometry(plant, scene_graph, sensors))
+    ik = builder.AddSystem(
+        HapticIK(plant, sensors, q_rest, q_rest, settle_time=0.2, interpolation_time=0.2)
+    )
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q_rest)
+    hand_frame = plant.GetBodyByName(sensors[0].body_name).body_frame()
+    start = plant.CalcPointsPositions(
+        context, hand_frame, sensors[0].p_BS, plant.world_frame()
+    ).ravel()
+    end = start + [0.1, 0.2, -0.1]
+    path = builder.AddSystem(
+        GuidePath(1, len(sensors), fixed_points=np.array([start, end]), control_start_time=0.4)
+    )
+    controller = builder.AddSystem(LinearController(len(sensors), speed=0.2))
+    no_cloth = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
+    builder.Connect(no_cloth.get_output_port(), path.get_vertex_positions_input_port())
+    builder.Connect(ik.get_joint_positions_output_port(), geometry.get_joint_positions_input_port())
+    sensor_positions = geometry.get_sensor_positions_output_port()
+    builder.Connect(sensor_positions, path.get_sensor_positions_input_port())
+    builder.Connect(sensor_positions, controller.get_sensor_positions_input_port())
+    target = path.get_leading_target_output_port()
+    builder.Connect(target, controller.get_leading_target_input_port())
+    builder.Connect(
+        controller.get_sensor_velocities_output_port(), ik.get_sensor_velocities_input_port()
+    )
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(2.5)  # 2.1 s of control for a 0.24 m path at 0.2 m/s
+    geometry_context = geometry.GetMyContextFromRoot(simulator.get_context())
+    hand = sensor_positions.Eval(geometry_context)[:3]
+    assert np.linalg.norm(hand - end) < 0.01
