@@ -1,0 +1,96 @@
+"""Run one dressing trial: `python diagrams/build.py --task jacket`.
+
+Builds the dressing Diagram of the named scenario, runs one trial with Meshcat on
+localhost (the URL is printed), and writes a self-contained HTML replay of it (by default
+`out/<task>_<controller>_<seed>.html`). `--json` prints the trial result as one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from diagrams.scenarios import CONTROLLERS, ScenarioError, known_tasks, load_scenario
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="jacket", help=f"one of: {', '.join(known_tasks())}")
+    parser.add_argument("--controller", choices=CONTROLLERS, default=None)
+    parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument(
+        "--garment",
+        type=Path,
+        default=None,
+        metavar="FILE.yaml",
+        help="garment description replacing the task's garment, route and pins",
+    )
+    parser.add_argument("--scenario_text", default="", help="YAML overriding scenario fields")
+    parser.add_argument("--no-meshcat", action="store_true", help="no visualization, no replay")
+    parser.add_argument("--record", type=Path, default=None, metavar="PATH", help="HTML replay")
+    parser.add_argument(
+        "--graphviz", type=Path, default=None, metavar="PATH", help="write the Diagram's dot"
+    )
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON line")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.no_meshcat and args.record is not None:
+        parser.error("--record needs Meshcat; drop --no-meshcat")
+    if args.garment is not None and not args.garment.is_file():
+        parser.error(f"garment description not found: {args.garment}")
+    try:
+        scenario = load_scenario(
+            args.task, controller=args.controller, seed=args.seed, scenario_text=args.scenario_text
+        )
+    except ScenarioError as error:
+        parser.error(str(error))
+    if args.garment is not None:
+        scenario.garment.description = str(args.garment.resolve())
+        scenario.garment.route = []
+        scenario.garment.pinned = []
+
+    # Imported here so that `--help` and argument errors stay fast.
+    from diagrams.dressing import MakeDressingDiagram
+    from diagrams.trial import run_trial
+
+    if args.graphviz is not None:
+        diagram, _ = MakeDressingDiagram(scenario)
+        args.graphviz.parent.mkdir(parents=True, exist_ok=True)
+        args.graphviz.write_text(diagram.GetGraphvizString())
+
+    meshcat = None
+    record_path = None
+    if not args.no_meshcat:
+        from pydrake.geometry import StartMeshcat
+
+        meshcat = StartMeshcat()
+        print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr if args.json else sys.stdout)
+        record_path = args.record or Path(
+            "out", f"{scenario.task}_{scenario.controller}_{scenario.seed}.html"
+        )
+
+    result = run_trial(scenario, meshcat=meshcat, record_path=record_path)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+    else:
+        outcome = "success" if result.success else f"failure: {result.failure}"
+        print(
+            f"{scenario.task} / {scenario.controller} / seed {scenario.seed}: {outcome}"
+            f" (max normalized force {result.max_normalized_force:.2f},"
+            f" {result.sim_seconds:.2f} s simulated in {result.wall_seconds:.1f} s)"
+        )
+        if result.message:
+            print(result.message)
+        if record_path is not None:
+            print(f"replay: {record_path}")
+    return 1 if result.failure == "error" else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,176 @@
+"""Typed scenarios of the dressing tasks, loaded from `diagrams/scenarios.yaml`.
+
+A scenario is everything one trial needs: the task, the controller, the seed from which
+every random initial condition is drawn, the limb, the garment (generated or described by
+a garment description YAML), the cloth material, F_max, the control parameters and the
+trial timing. `load_scenario` reads a named scenario with Drake's `yaml_load_typed` and
+applies a YAML override on top of it, the way `--scenario_text` does on the command line.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+
+from systems.cloth import ClothParams
+
+SCENARIOS_FILE = Path(__file__).resolve().with_name("scenarios.yaml")
+CONTROLLERS = ("haptic", "linear", "penalty")
+
+
+class ScenarioError(ValueError):
+    """A scenario name, override or value that cannot be used."""
+
+
+@dataclass
+class LimbConfig:
+    """The limb and how its initial pose is drawn.
+
+    `model` is the name of an SDF file under `models/manipulators/` (without `.sdf`) or a
+    path to any SDF/URDF limb made of capsules. `rest_pose` maps joint names to positions
+    [rad or m]; joints not named rest at zero. The initial pose adds to the rest pose a
+    uniform draw in [-r, r] per joint, with r = `joint_ranges[name]` if given, else
+    `revolute_range` [rad] or `prismatic_range` [m] by the joint's type (a free-floating
+    sphere counts as prismatic). The draw is clipped to the joint limits.
+    The limb's base frame is welded to the world at `base_rpy_deg` [deg] (fixed-axis roll,
+    pitch, yaw) and `base_translation` [m]; `position_limits` replaces joint limits
+    (`{joint: [lower, upper]}`, e.g. to narrow the shoulder's translation); sensors are
+    placed every `sensor_spacing` [m] along the capsules, and `leading_body` names the end
+    effector where the limb has several equally deep ones (empty: the deepest body).
+    """
+
+    model: str = "sphere"
+    base_translation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    base_rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    position_limits: dict[str, list[float]] = field(default_factory=dict)
+    leading_body: str = ""
+    sensor_spacing: float = 0.05
+    rest_pose: dict[str, float] = field(default_factory=dict)
+    revolute_range: float = 0.0
+    prismatic_range: float = 0.0
+    joint_ranges: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class GarmentConfig:
+    """The garment, where it hangs, what is pinned and which loops the route passes.
+
+    Either `generator` (`tube`, `jacket`, `shorts`, `tshirt`: `models.garments.make_*`,
+    with `resolution`) or `description`, the path of a garment description YAML (then the
+    garment's own route and pins are used unless `route`/`pinned` are given here).
+    The garment is posed from its canonical frame by `rpy_deg` [deg] then `translation`
+    [m]; with `random_orientation` a rotation uniform on SO(3) drawn from the seed is
+    applied first about the garment's centroid (the tube task).
+    `route` and `pinned` are loop or pin-set names; empty means the garment's defaults.
+    `resolution` [1/m] is mesh edges per metre (0: the generator's default).
+    """
+
+    generator: str = "tube"
+    resolution: float = 0.0
+    description: str = ""
+    translation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    random_orientation: bool = False
+    route: list[str] = field(default_factory=list)
+    pinned: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ControlConfig:
+    """Parameters of the control loop.
+
+    time_step [s]: period of the policy, IK and guide-path updates.
+    lookahead [m]: how far ahead of the end effector the leading target runs on the path.
+    leading_weight [-]: IK weight of the leading sensor relative to a trailing one (Eq. 4).
+    length_scale [m]: one funnel unit of the sphere policy in metres on this limb.
+    linear_speed [m/s]: speed of the leading sensor under the `linear` baseline.
+    straight_path: the guide path is the fixed straight line through the route's initial
+    loop centroids (the tube task) instead of a spline recomputed from the moving cloth.
+    start_offset [m]: with `straight_path`, the limb's base is welded this far before the
+    first route loop's centroid, on the line through the route's first and last loops.
+    exit_offset [m]: the path ends this far beyond the last loop (along its normal).
+    advance_radius [m], advance_step [m]: the path's progress point moves on by one step
+    per control step while the end effector is within the radius of it.
+    """
+
+    time_step: float = 0.01
+    lookahead: float = 0.1
+    leading_weight: float = 40.0
+    length_scale: float = 0.2
+    linear_speed: float = 0.2
+    straight_path: bool = False
+    start_offset: float = 0.0
+    exit_offset: float = 0.1
+    advance_radius: float = 0.1
+    advance_step: float = 0.01
+
+
+@dataclass
+class TimingConfig:
+    """Phases of a trial [s]: cloth settling, joint interpolation, then control."""
+
+    settle: float = 2.0
+    interpolation: float = 2.0
+    control: float = 10.0
+
+
+@dataclass
+class Scenario:
+    """One dressing trial: task, controller (`haptic`, `linear`, `penalty`) and seed.
+
+    f_max [N]: the force a sensor may exert on the cloth without tearing it (Eq. 2
+    normalizes by it; a sensor above it tears the cloth). strain_limit [-]: the cloth also
+    tears when any edge is stretched beyond `(1 + strain_limit)` times its rest length.
+    """
+
+    task: str = ""
+    controller: str = "haptic"
+    seed: int = 0
+    limb: LimbConfig = field(default_factory=LimbConfig)
+    garment: GarmentConfig = field(default_factory=GarmentConfig)
+    cloth: ClothParams = field(default_factory=ClothParams)
+    f_max: float = 40.0
+    strain_limit: float = 1.0
+    control: ControlConfig = field(default_factory=ControlConfig)
+    timing: TimingConfig = field(default_factory=TimingConfig)
+
+
+def known_tasks(scenarios_file: Path = SCENARIOS_FILE) -> list[str]:
+    """Names of the scenarios in the file (top-level keys not starting with `_`)."""
+    with open(scenarios_file) as f:
+        document = yaml.safe_load(f)
+    return [name for name in document if not name.startswith("_")]
+
+
+def load_scenario(
+    task: str,
+    *,
+    controller: str | None = None,
+    seed: int | None = None,
+    scenario_text: str = "",
+    scenarios_file: Path = SCENARIOS_FILE,
+) -> Scenario:
+    """The named scenario, then `scenario_text` (YAML, any subset of fields) on top, then
+    `controller` and `seed` when given. Raises ScenarioError for an unknown task or
+    controller, or an override that does not parse."""
+    tasks = known_tasks(scenarios_file)
+    if task not in tasks:
+        raise ScenarioError(f"unknown task {task!r}; known tasks: {', '.join(tasks)}")
+    scenario = yaml_load_typed(schema=Scenario, filename=str(scenarios_file), child_name=task)
+    if scenario_text.strip():
+        try:
+            scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
+        except RuntimeError as error:
+            raise ScenarioError(f"bad scenario_text: {error}") from None
+    if controller is not None:
+        scenario.controller = controller
+    if seed is not None:
+        scenario.seed = seed
+    if scenario.controller not in CONTROLLERS:
+        raise ScenarioError(
+            f"unknown controller {scenario.controller!r}; known: {', '.join(CONTROLLERS)}"
+        )
+    if scenario.f_max <= 0:
+        raise ScenarioError(f"f_max must be positive, got {scenario.f_max}")
+    return scenario

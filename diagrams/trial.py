@@ -1,0 +1,168 @@
+"""One dressing trial: build the scenario's Diagram, simulate until the TrialMonitor
+decides, and report the outcome.
+
+A trial never loses its result to an exception raised while it runs: a non-finite cloth
+is `unstable` (the ClothSimulator freezes and the monitor decides), and any error from a
+system (an IK solve that fails, a policy that returns garbage) ends the trial as `error`
+with the message kept. A scenario that cannot be built still raises `ScenarioError`.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import pstats
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from diagrams.dressing import MakeDressingDiagram
+from diagrams.scenarios import Scenario
+
+# Modules whose LeafSystems make up each part of the timing split (the rest is framework).
+PARTS = {
+    "cloth": ("systems/cloth.py", "systems/cloth_kernels.py"),
+    "ik": ("systems/haptic_ik.py",),
+    "policy": ("systems/haptic_policy.py", "models/policy.py"),
+    "binning": ("systems/force_binner.py",),
+}
+
+
+@dataclass
+class TrialResult:
+    """The outcome of one trial.
+
+    success; time_to_completion [s] from the start of control (success only) or None;
+    failure: `torn`, `timeout`, `unstable`, `error` or None; max_normalized_force [-]:
+    the largest sensor force / F_max during control; sim_seconds [s] simulated;
+    wall_seconds [s] of the whole trial (building included); friction [-] of the cloth;
+    initial_condition: the values drawn from the seed; message: what went wrong for
+    `error`; part_seconds: wall seconds [s] of the simulation split into cloth, ik,
+    policy, binning and framework (only when profiled).
+    """
+
+    task: str
+    controller: str
+    seed: int
+    success: bool
+    time_to_completion: float | None
+    failure: str | None
+    max_normalized_force: float
+    sim_seconds: float
+    wall_seconds: float
+    friction: float
+    initial_condition: dict = field(default_factory=dict)
+    message: str = ""
+    part_seconds: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The JSON-able record of `build.py --json` (without empty optional fields)."""
+        record = asdict(self)
+        for optional in ("message", "part_seconds"):
+            if not record[optional]:
+                del record[optional]
+        return record
+
+
+def _part_seconds(profile: cProfile.Profile, total: float) -> dict[str, float]:
+    """Wall seconds per part: the cumulative time of each part's functions when called
+    from outside that part (so nested calls count once); framework = total - parts."""
+    stats = pstats.Stats(profile).stats
+    part_of = {}
+    for function in stats:
+        filename = function[0].replace("\\", "/")
+        for part, suffixes in PARTS.items():
+            if filename.endswith(suffixes):
+                part_of[function] = part
+    seconds = dict.fromkeys(PARTS, 0.0)
+    for function, part in part_of.items():
+        callers = stats[function][4]
+        for caller, (_, _, _, cumulative) in callers.items():
+            if part_of.get(caller) != part:
+                seconds[part] += cumulative
+    seconds["framework"] = max(total - sum(seconds.values()), 0.0)
+    return seconds
+
+
+def run_trial(
+    scenario: Scenario,
+    meshcat=None,
+    record_path: str | Path | None = None,
+    *,
+    profile: bool = False,
+) -> TrialResult:
+    """Simulate one trial of `scenario` (deterministic for its seed) until the monitor
+    decides or the control time is over. With `meshcat`, the trial is drawn live and, with
+    `record_path`, written as a self-contained HTML replay there. With `profile`, the
+    result's `part_seconds` splits the simulation's wall time by part."""
+    start = time.perf_counter()
+    diagram, handles = MakeDressingDiagram(scenario, meshcat)
+    simulator = Simulator(diagram)
+    simulator.set_monitor(handles.monitor.monitor)
+    context = simulator.get_mutable_context()
+    timing = scenario.timing
+    end_time = timing.settle + timing.interpolation + timing.control + scenario.control.time_step
+    recording = meshcat is not None and record_path is not None
+    if recording:
+        handles.meshcat_visualizer.StartRecording(set_transforms_while_recording=True)
+        if handles.cloth_visualizer is not None:
+            handles.cloth_visualizer.start_recording()
+    message = ""
+    profiler = cProfile.Profile() if profile else None
+    simulation_start = time.perf_counter()
+    try:
+        if profiler is not None:
+            profiler.enable()
+        simulator.Initialize()
+        simulator.AdvanceTo(end_time)
+    except Exception as error:  # noqa: BLE001 - any failure inside a system ends the trial
+        message = f"{type(error).__name__}: {error}"
+    finally:
+        if profiler is not None:
+            profiler.disable()
+    simulation_seconds = time.perf_counter() - simulation_start
+    if recording:
+        _write_recording(meshcat, handles, Path(record_path))
+
+    outcome = handles.monitor.outcome(handles.monitor.GetMyContextFromRoot(context))
+    failure = "error" if message else (outcome.failure if outcome.decided else "timeout")
+    success = outcome.success and not message
+    return TrialResult(
+        task=scenario.task,
+        controller=scenario.controller,
+        seed=scenario.seed,
+        success=bool(success),
+        time_to_completion=outcome.time_to_completion if success else None,
+        failure=None if success else failure,
+        max_normalized_force=float(outcome.max_normalized_force),
+        sim_seconds=float(context.get_time()),
+        wall_seconds=time.perf_counter() - start,
+        friction=float(handles.cloth_params.friction),
+        initial_condition=_json_able(handles.initial_condition),
+        message=message,
+        part_seconds=_part_seconds(profiler, simulation_seconds) if profiler else {},
+    )
+
+
+def _write_recording(meshcat, handles, record_path: Path) -> None:
+    handles.meshcat_visualizer.StopRecording()
+    handles.meshcat_visualizer.PublishRecording()
+    if handles.cloth_visualizer is not None:
+        handles.cloth_visualizer.stop_recording()
+        handles.cloth_visualizer.publish_recording()
+    record_path.parent.mkdir(parents=True, exist_ok=True)
+    record_path.write_text(meshcat.StaticHtml())
+
+
+def _json_able(value):
+    if isinstance(value, dict):
+        return {str(k): _json_able(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_able(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
