@@ -58,20 +58,18 @@ def catmull_rom(points: np.ndarray, samples_per_segment: int) -> np.ndarray:
     chords = np.linalg.norm(np.diff(padded, axis=0), axis=1)
     # A zero chord (coincident points) would make the knot spacing singular.
     knots = np.concatenate([[0.0], np.cumsum(np.maximum(chords, 1e-9) ** 0.5)])
-    fractions = np.linspace(0.0, 1.0, samples_per_segment, endpoint=False)[:, None]
-    samples = []
-    for i in range(1, len(padded) - 2):
-        p0, p1, p2, p3 = padded[i - 1 : i + 3]
-        t0, t1, t2, t3 = knots[i - 1 : i + 3]
-        t = t1 + fractions * (t2 - t1)
-        a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0)
-        a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1)
-        a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2)
-        b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0)
-        b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1)
-        samples.append(((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1))
-    samples.append(points[-1:])
-    return np.vstack(samples)
+    # Barry-Goldman pyramid for all segments at once: axis 0 segment, 1 sample, 2 xyz.
+    p0, p1, p2, p3 = (padded[k : k + len(points) - 1, None, :] for k in range(4))
+    t0, t1, t2, t3 = (knots[k : k + len(points) - 1, None, None] for k in range(4))
+    fractions = np.linspace(0.0, 1.0, samples_per_segment, endpoint=False)[None, :, None]
+    t = t1 + fractions * (t2 - t1)
+    a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0)
+    a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1)
+    a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2)
+    b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0)
+    b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1)
+    samples = ((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1)
+    return np.vstack([samples.reshape(-1, 3), points[-1:]])
 
 
 def arc_lengths(curve: np.ndarray) -> np.ndarray:
@@ -194,7 +192,7 @@ class GuidePath(LeafSystem):
         else:
             vertices = self._vertex_positions_port.Eval(context).reshape(-1, 3)
             points = guide_control_points(start, vertices, self._route_loops, self._exit_offset)
-        curve = catmull_rom(points, samples_per_segment=32)
+        curve = catmull_rom(points, samples_per_segment=16)
         return curve, arc_lengths(curve)
 
     def _start(self, context, state: np.ndarray) -> np.ndarray:
