@@ -536,7 +536,8 @@ def make_tube(resolution: float = 66.0, *, radius: float = 0.12, length: float =
 
     resolution [1/m]: mesh edges per metre (edge length about 1 / resolution). radius, length
     [m]. Loops `entry` (x = -length/2) and `exit` (x = +length/2); default route entry -> exit,
-    pinned at both rings (the tube hangs between them and sags across the straight path).
+    pinned at the entry ring, so that the tube drapes from it according to its orientation and
+    the straight path from entry to exit runs through the draped cloth (the paper's task).
     """
     edge = 1.0 / resolution
     around = max(8, 4 * int(round(2.0 * np.pi * radius / edge / 4.0)))
@@ -557,7 +558,7 @@ def make_tube(resolution: float = 66.0, *, radius: float = 0.12, length: float =
         seams={},
         pin_sets={},
         route=["entry", "exit"],
-        pinned=["entry", "exit"],
+        pinned=["entry"],
     )
 
 
