@@ -222,9 +222,7 @@ class ManipulatorGeometry(LeafSystem):
     The system owns its own plant context; the plant must be finalized.
     """
 
-    def __init__(
-        self, plant: MultibodyPlant, scene_graph: SceneGraph, sensors: list[HapticSensor]
-    ):
+    def __init__(self, plant: MultibodyPlant, scene_graph: SceneGraph, sensors: list[HapticSensor]):
         super().__init__()
         if not sensors:
             raise ValueError("ManipulatorGeometry needs at least one sensor")
