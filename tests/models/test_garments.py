@@ -345,6 +345,24 @@ material: {friction: 0.5, substeps: 12, self_collision: false}
     assert dut.material == {"friction": 0.5, "substeps": 12, "self_collision": False}
 
 
+def test_shipped_description_of_the_real_tshirt(shared_garments):
+    dut = load_garment_description(REPO_ROOT / "models" / "garment_descriptions" / "tshirt_m.yaml")
+    assert (dut.num_vertices, [len(ring) for ring in dut.loops.values()]) == (
+        2671,
+        [66, 31, 25, 25],
+    )
+    # Posed like the generated T-shirt: collar on top at the origin, sleeves along x.
+    assert dut.vertices[dut.loops["loop_1"], 2].max() == pytest.approx(0.0, abs=1e-3)
+    np.testing.assert_allclose(dut.loop_centroid("loop_1")[:2], 0.0, atol=2e-3)
+    assert dut.loop_centroid("loop_0")[2] < -0.6
+    right, left = dut.loop_centroid("loop_2"), dut.loop_centroid("loop_3")
+    assert right[0] < -0.4 and left[0] > 0.4 and abs(right[1] - left[1]) < 0.01
+    pinned = dut.vertices[dut.pinned_indices()]
+    assert len(pinned) > 10 and np.all(pinned[:, 0] < 0) and np.all(pinned[:, 2] > -0.06)
+    assert dut.route == ["loop_0", "loop_2"]
+    assert dut.material == {"friction": 0.2}
+
+
 @pytest.mark.parametrize(
     "text, message",
     [

@@ -1,0 +1,20 @@
+# The paper author's T-shirt (../shared/garments, not part of this repository) as a garment
+# description: `python -m models.garments inspect models/garment_descriptions/tshirt_m.yaml`.
+# Scaled by 1.4 as in the author's own simulations and moved so that the top of the collar is
+# at z = 0 on the z axis and the sleeves lie along x, like the generated garments
+# (models/garments.py).
+mesh: ../../../shared/garments/tshirt_m.obj
+name: tshirt_m
+scale: 1.4
+pose:
+  translation: [-0.02, 0.026, -0.80]
+  rpy_deg: [0.0, 0.0, 12.5]
+pin_sets:
+  # The shoulder on the -x side, between the collar and the sleeve.
+  minus_x_shoulder: {box_min: [-0.2, -0.2, -0.05], box_max: [-0.1, 0.2, 0.1]}
+# Loops: 0 waist hem (66 vertices), 1 collar (31), 2 sleeve at -x (25), 3 sleeve at +x (25).
+pinned: [minus_x_shoulder]
+# Up through the body and out of the sleeve nearest the pinned shoulder.
+route: [0, 2]
+material:
+  friction: 0.2  # Table I of the paper
