@@ -1,0 +1,409 @@
+"""Position-based-dynamics cloth: parameters, a plain stepper and the `ClothSimulator`.
+
+The physics lives in `systems.cloth_kernels` (compiled, the default) and
+`systems.cloth_reference` (vectorized numpy); see the kernel module's docstring for the
+model, the order of a substep and how contact forces are derived. `advance_cloth` is the
+one step both the plain `ClothStepper` and the Drake `ClothSimulator` use: it validates the
+capsules, steps, and reports instability instead of raising.
+"""
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from systems.cloth_kernels import ClothTopology, build_topology, max_edge_strain, step_cloth
+from systems.cloth_reference import step_cloth_reference
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+STATUS_OK = 0
+STATUS_UNSTABLE = 1
+
+BACKENDS = ("numba", "numpy")
+
+
+@dataclass
+class ClothParams:
+    """Material and solver settings of the cloth (load with `yaml_load_typed`).
+
+    Attributes:
+        time_step: [s] period of one cloth step.
+        substeps: substeps per step, one constraint sweep each (more = stiffer).
+        stretch_compliance: [m/N] XPBD compliance of the edge constraints (0 = inextensible
+            up to solver convergence).
+        bending_compliance: [m/N] XPBD compliance of the cross-edge bending constraints.
+        damping: [1/s] velocity decay rate applied to every free particle.
+        friction: Coulomb friction coefficient between cloth and capsules [-].
+        thickness: [m] gap kept between particles and capsule surfaces.
+        self_collision: whether particles of the cloth push each other apart.
+        self_collision_distance: [m] the smallest distance kept between two particles that
+            are at least twice that far apart in the rest mesh.
+        area_density: [kg/m^2] mass per cloth area.
+        max_speed: [m/s] a particle faster than this marks the cloth unstable.
+    """
+
+    time_step: float = 0.01
+    substeps: int = 10
+    stretch_compliance: float = 0.0
+    bending_compliance: float = 1.0
+    damping: float = 0.5
+    friction: float = 0.2
+    thickness: float = 0.005
+    self_collision: bool = True
+    self_collision_distance: float = 0.01
+    area_density: float = 0.2
+    max_speed: float = 30.0
+
+    def validate(self) -> None:
+        """Raise `ValueError` naming the first out-of-range setting."""
+        checks = [
+            (self.time_step > 0, "time_step must be > 0"),
+            (self.substeps >= 1, "substeps must be >= 1"),
+            (self.stretch_compliance >= 0, "stretch_compliance must be >= 0"),
+            (self.bending_compliance >= 0, "bending_compliance must be >= 0"),
+            (self.damping >= 0, "damping must be >= 0"),
+            (self.friction >= 0, "friction must be >= 0"),
+            (self.thickness >= 0, "thickness must be >= 0"),
+            (self.self_collision_distance > 0, "self_collision_distance must be > 0"),
+            (self.area_density > 0, "area_density must be > 0"),
+            (self.max_speed > 0, "max_speed must be > 0"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(f"ClothParams: {message}")
+
+
+def make_topology(
+    vertices: np.ndarray, faces: np.ndarray, pinned_indices: np.ndarray, params: ClothParams
+) -> ClothTopology:
+    """`build_topology` with the area density of `params` (validated)."""
+    params.validate()
+    return build_topology(vertices, faces, pinned_indices, params.area_density)
+
+
+def capsule_rows(capsules: np.ndarray, num_capsules: int) -> np.ndarray:
+    """Capsules as a (K, 7) float64 array from a flat 7K vector or a (K, 7) array."""
+    rows = np.asarray(capsules, dtype=np.float64)
+    if rows.size != 7 * num_capsules:
+        raise ValueError(f"expected {num_capsules} capsules (7 numbers each), got {rows.size}")
+    return np.ascontiguousarray(rows.reshape(num_capsules, 7))
+
+
+class ClothStepResult(NamedTuple):
+    """Outcome of `advance_cloth`: the new state, or the old one frozen if unstable."""
+
+    positions: np.ndarray  # (N, 3) [m]
+    velocities: np.ndarray  # (N, 3) [m/s]
+    contact_forces: np.ndarray  # (N, 3) [N]
+    status: int  # STATUS_OK or STATUS_UNSTABLE
+    num_self_collision_pairs: int
+
+
+def advance_cloth(
+    topology: ClothTopology,
+    params: ClothParams,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    capsules_start: np.ndarray,
+    capsules_end: np.ndarray,
+    pin_start: np.ndarray | None = None,
+    pin_end: np.ndarray | None = None,
+    backend: str = "numba",
+) -> ClothStepResult:
+    """One cloth step of `params.time_step`; never raises on bad physics.
+
+    Args:
+        positions, velocities: (N, 3) [m], [m/s] state at the start of the step (not
+            modified).
+        capsules_start, capsules_end: (K, 7) rows `[a, b, radius]` [m] in the world at the
+            start and end of the step; the solver interpolates between them per substep.
+        pin_start, pin_end: (P, 3) [m] targets of `topology.pinned_indices` at the start
+            and end of the step; None keeps the pinned particles where they are.
+        backend: "numba" (compiled kernel) or "numpy" (vectorized reference).
+
+    Returns:
+        The new state with status STATUS_OK, or, if the capsules are not finite or the new
+        state is not finite or a particle is faster than `params.max_speed`, the unchanged
+        input state with zero contact forces and status STATUS_UNSTABLE.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    frozen = ClothStepResult(positions, velocities, np.zeros_like(positions), STATUS_UNSTABLE, 0)
+    if not (np.all(np.isfinite(capsules_start)) and np.all(np.isfinite(capsules_end))):
+        return frozen
+    if pin_start is None:
+        pin_start = positions[topology.pinned_indices]
+    if pin_end is None:
+        pin_end = pin_start
+    new_positions = np.array(positions, dtype=np.float64, order="C")
+    new_velocities = np.array(velocities, dtype=np.float64, order="C")
+    forces = np.empty_like(new_positions)
+    topology_arrays = (
+        topology.mass,
+        topology.inverse_mass,
+        topology.stretch_i,
+        topology.stretch_j,
+        topology.stretch_rest,
+        topology.bending_i,
+        topology.bending_j,
+        topology.bending_rest,
+    )
+    if backend == "numpy":
+        topology_arrays = (
+            *topology_arrays[:5],
+            topology.stretch_colour_offsets,
+            *topology_arrays[5:],
+            topology.bending_colour_offsets,
+        )
+    arguments = (
+        new_positions,
+        new_velocities,
+        forces,
+        *topology_arrays,
+        topology.tether_particle,
+        topology.tether_anchor,
+        topology.tether_length,
+        topology.pinned_indices,
+        np.ascontiguousarray(pin_start, dtype=np.float64),
+        np.ascontiguousarray(pin_end, dtype=np.float64),
+        np.ascontiguousarray(capsules_start, dtype=np.float64),
+        np.ascontiguousarray(capsules_end, dtype=np.float64),
+        topology.rest_positions,
+        GRAVITY,
+        float(params.time_step),
+        int(params.substeps),
+        float(params.stretch_compliance),
+        float(params.bending_compliance),
+        float(params.damping),
+        float(params.friction),
+        float(params.thickness),
+        float(params.self_collision_distance) if params.self_collision else 0.0,
+    )
+    step = step_cloth if backend == "numba" else step_cloth_reference
+    num_pairs = step(*arguments)
+    speed2 = np.einsum("ij,ij->i", new_velocities, new_velocities)
+    if not (np.all(np.isfinite(new_positions)) and np.all(speed2 <= params.max_speed**2)):
+        return frozen
+    return ClothStepResult(new_positions, new_velocities, forces, STATUS_OK, int(num_pairs))
+
+
+class ClothStepper:
+    """The cloth without Drake: holds the state and steps it (tests, benchmarks).
+
+    Args:
+        vertices: (N, 3) [m] rest and initial positions; faces: (F, 3) triangles.
+        pinned_indices: particles held at their targets (initially where they are).
+        params: `ClothParams`. backend: "numba" or "numpy".
+
+    Attributes:
+        positions, velocities, contact_forces: (N, 3) [m], [m/s], [N] after the last step.
+        status: STATUS_OK, or STATUS_UNSTABLE once a step failed (the state then stays
+            frozen and further steps do nothing).
+    """
+
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        pinned_indices: np.ndarray,
+        params: ClothParams,
+        backend: str = "numba",
+    ):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.params = params
+        self.backend = backend
+        self.topology = make_topology(vertices, faces, pinned_indices, params)
+        self.positions = self.topology.rest_positions.copy()
+        self.velocities = np.zeros_like(self.positions)
+        self.contact_forces = np.zeros_like(self.positions)
+        self.pin_targets = self.positions[self.topology.pinned_indices].copy()
+        self.status = STATUS_OK
+        self.num_self_collision_pairs = 0
+        self._previous_capsules: np.ndarray | None = None
+
+    def step(self, capsules: np.ndarray, pin_targets: np.ndarray | None = None) -> int:
+        """Advance one time step.
+
+        Args:
+            capsules: (K, 7) or flat 7K, `[a (3), b (3), radius]` [m] at the end of the
+                step (the start is the previous call's value, or the same at first).
+            pin_targets: (P, 3) [m] where the pinned particles (sorted indices) are at the
+                end of the step; None keeps the previous targets (pinned to the world).
+
+        Returns:
+            The status after the step.
+        """
+        capsules = np.asarray(capsules, dtype=np.float64)
+        capsules = capsules.reshape(-1, 7) if capsules.size else np.zeros((0, 7))
+        if self._previous_capsules is None or self._previous_capsules.shape != capsules.shape:
+            self._previous_capsules = capsules
+        if self.status != STATUS_OK:
+            return self.status
+        pin_end = self.pin_targets if pin_targets is None else np.asarray(pin_targets, float)
+        if pin_end.shape != self.pin_targets.shape:
+            raise ValueError(f"pin_targets must have shape {self.pin_targets.shape}")
+        result = advance_cloth(
+            self.topology,
+            self.params,
+            self.positions,
+            self.velocities,
+            self._previous_capsules,
+            capsules,
+            self.pin_targets,
+            pin_end,
+            self.backend,
+        )
+        self._previous_capsules = capsules
+        self.pin_targets = pin_end.copy()
+        self.positions, self.velocities = result.positions, result.velocities
+        self.contact_forces, self.status = result.contact_forces, result.status
+        self.num_self_collision_pairs = result.num_self_collision_pairs
+        return self.status
+
+    def max_edge_strain(self) -> float:
+        """Largest edge strain `length / rest_length - 1` [-] now."""
+        topology = self.topology
+        return max_edge_strain(
+            self.positions, topology.stretch_i, topology.stretch_j, topology.stretch_rest
+        )
+
+
+class ClothSimulator(LeafSystem):
+    """A PBD cloth as a Drake system with a periodic discrete update every
+    `params.time_step` seconds (the first at t = 0).
+
+    Construction: `ClothSimulator(vertices (N, 3) [m], faces (F, 3), pinned_indices (P,),
+    params: ClothParams, num_capsules: K)`; the pinned particles stay at their rest
+    positions in the world.
+
+    Input port:
+        capsules (7K): row k = `[a (3), b (3), radius]` [m], world frame. The capsules move
+            linearly between consecutive updates (interpolated per substep).
+
+    Output ports (vectors are row-major (N, 3) flattened):
+        vertex_positions (3N) [m].
+        vertex_velocities (3N) [m/s].
+        contact_forces (3N) [N]: force the capsules exerted on each particle, averaged over
+            the last step (sum over substeps of mass * collision correction / substep, over
+            the step; normal and friction parts; see `systems.cloth_kernels`).
+        max_edge_strain (1) [-]: largest `length / rest_length - 1` of any mesh edge.
+        cloth_status (1): 0 ok, 1 unstable (capsules or state non-finite, or a particle
+            faster than `params.max_speed`); once unstable the state stays frozen.
+
+    State (discrete): positions, velocities, contact forces, the capsules of the last
+    update (set from the input at initialization), status.
+    """
+
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        pinned_indices: np.ndarray,
+        params: ClothParams,
+        num_capsules: int,
+    ):
+        super().__init__()
+        if num_capsules < 0:
+            raise ValueError(f"num_capsules must be >= 0, got {num_capsules}")
+        self._params = params
+        self._num_capsules = int(num_capsules)
+        self._topology = make_topology(vertices, faces, pinned_indices, params)
+        rest = self._topology.rest_positions
+        size = rest.size
+
+        self._capsules_port = self.DeclareVectorInputPort(name="capsules", size=7 * num_capsules)
+        self._positions_index = self.DeclareDiscreteState(rest.reshape(-1))
+        self._velocities_index = self.DeclareDiscreteState(size)
+        self._forces_index = self.DeclareDiscreteState(size)
+        self._previous_capsules_index = self.DeclareDiscreteState(7 * num_capsules)
+        self._status_index = self.DeclareDiscreteState(1)
+        self.DeclareInitializationDiscreteUpdateEvent(update=self._remember_capsules)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=params.time_step, offset_sec=0.0, update=self._step
+        )
+
+        self._positions_port = self.DeclareStateOutputPort(
+            "vertex_positions", self._positions_index
+        )
+        self._velocities_port = self.DeclareStateOutputPort(
+            "vertex_velocities", self._velocities_index
+        )
+        self._forces_port = self.DeclareStateOutputPort("contact_forces", self._forces_index)
+        self._strain_port = self.DeclareVectorOutputPort(
+            name="max_edge_strain",
+            size=1,
+            calc=self._calc_max_edge_strain,
+            prerequisites_of_calc={self.discrete_state_ticket(self._positions_index)},
+        )
+        self._status_port = self.DeclareStateOutputPort("cloth_status", self._status_index)
+
+    @property
+    def topology(self) -> ClothTopology:
+        return self._topology
+
+    def get_capsules_input_port(self):
+        return self._capsules_port
+
+    def get_vertex_positions_output_port(self):
+        return self._positions_port
+
+    def get_vertex_velocities_output_port(self):
+        return self._velocities_port
+
+    def get_contact_forces_output_port(self):
+        return self._forces_port
+
+    def get_max_edge_strain_output_port(self):
+        return self._strain_port
+
+    def get_cloth_status_output_port(self):
+        return self._status_port
+
+    def _remember_capsules(self, context, discrete_state):
+        capsules = self._capsules_port.Eval(context)
+        discrete_state.get_mutable_vector(self._previous_capsules_index).SetFromVector(capsules)
+
+    def _step(self, context, discrete_state):
+        if context.get_discrete_state(self._status_index).GetAtIndex(0) != STATUS_OK:
+            return
+        count = self._num_capsules
+        capsules_end = capsule_rows(self._capsules_port.Eval(context), count)
+        capsules_start = capsule_rows(
+            context.get_discrete_state(self._previous_capsules_index).value(), count
+        )
+        shape = self._topology.rest_positions.shape
+        result = advance_cloth(
+            self._topology,
+            self._params,
+            context.get_discrete_state(self._positions_index).value().reshape(shape),
+            context.get_discrete_state(self._velocities_index).value().reshape(shape),
+            capsules_start,
+            capsules_end,
+        )
+        discrete_state.get_mutable_vector(self._positions_index).SetFromVector(
+            result.positions.reshape(-1)
+        )
+        discrete_state.get_mutable_vector(self._velocities_index).SetFromVector(
+            result.velocities.reshape(-1)
+        )
+        discrete_state.get_mutable_vector(self._forces_index).SetFromVector(
+            result.contact_forces.reshape(-1)
+        )
+        discrete_state.get_mutable_vector(self._previous_capsules_index).SetFromVector(
+            capsules_end.reshape(-1)
+        )
+        discrete_state.get_mutable_vector(self._status_index).SetAtIndex(0, result.status)
+
+    def _calc_max_edge_strain(self, context, output: BasicVector):
+        positions = context.get_discrete_state(self._positions_index).value()
+        topology = self._topology
+        strain = max_edge_strain(
+            positions.reshape(topology.rest_positions.shape),
+            topology.stretch_i,
+            topology.stretch_j,
+            topology.stretch_rest,
+        )
+        output.SetAtIndex(0, strain)

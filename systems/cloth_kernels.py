@@ -1,0 +1,682 @@
+"""Numerical kernels of the position-based-dynamics (XPBD) cloth; no Drake types.
+
+Model (after Macklin et al., "Small steps in physics simulation", 2019, and the constraint
+set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps of length
+`h = dt / substeps`, each with one Gauss-Seidel sweep:
+
+1. pinned particles move to their targets, interpolated linearly over the step;
+2. free particles: `v += g h`, `v *= exp(-damping h)`, `x += v h`;
+3. bending: distance constraints between the two opposite vertices of every pair of
+   adjacent triangles (they also resist shear), XPBD with lambda starting at 0,
+   `dlambda = -C / (w_i + w_j + alpha_bend / h^2)`;
+4. stretch: the same on the mesh edges with `alpha_stretch`. Bending and stretch
+   constraints are each sorted by graph colour (constraints of one colour share no
+   particle), which fixes the Gauss-Seidel order, keeps consecutive updates independent
+   (fast), and lets the numpy reference vectorize each colour exactly;
+5. tethers (long-range attachments, as in PhysX cloth): a free particle that the mesh
+   connects to a pinned particle stays within its rest geodesic (shortest edge path)
+   distance of the nearest pinned particle, which stops stretch accumulating down a
+   hanging garment;
+6. self-collision (optional): particle pairs closer than `self_collision_distance` are
+   pushed apart (Jacobi, averaged per particle). Candidate pairs come from a uniform grid
+   built once per step, with a search radius that covers the motion during the step;
+   pairs closer than 3 collision distances in the rest mesh are never candidates;
+7. capsule collision: every free particle is pushed out of every capsule to the distance
+   `radius + thickness` from its axis, the capsule being interpolated linearly between its
+   pose at the start and at the end of the step (so it moves a small fraction of its radius
+   per substep and cannot tunnel), then Coulomb friction at position level: the tangential
+   displacement relative to the capsule surface is removed if it is below
+   `friction * penetration` (static), else shortened by that amount (kinetic);
+8. `v = (x - x_before_substep) / h`.
+
+Contact forces: a capsule correction `dx` [m] of particle `i` in a substep changes its
+velocity by `dx / h`, an impulse `m_i dx / h` [N s]. The contact force [N] reported for the
+step is the sum of those impulses over the substeps (normal and friction parts) divided by
+`dt`: the mean force the limb exerts on the particle during the step. A particle resting on
+a static capsule under gravity thus reports `m_i g`.
+
+Arrays: positions/velocities `(N, 3)` float64 [m], [m/s]; capsules `(K, 7)` rows
+`[a (3), b (3), radius]` [m] in the world frame; index arrays int64.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse
+from numba import njit
+from scipy.sparse.csgraph import dijkstra
+
+# Largest number of graph colours of one constraint set (one bit per colour per particle).
+_MAX_COLOURS = 64
+# Self-collision ignores pairs closer than this many collision distances in the rest mesh.
+SELF_COLLISION_EXCLUSION = 3.0
+# The self-collision grid grows its cells so that it never has more cells than this many
+# per particle (a cloth spread over a large volume).
+_MAX_CELLS_PER_PARTICLE = 16
+
+
+@dataclass(frozen=True)
+class ClothTopology:
+    """Constraint layout and masses of one cloth mesh, precomputed once.
+
+    Attributes:
+        rest_positions: (N, 3) [m] the mesh as given.
+        mass: (N,) [kg] lumped vertex masses (area density times a third of the area of
+            every adjacent triangle).
+        inverse_mass: (N,) [1/kg], 0 for pinned particles.
+        pinned_indices: (P,) int64 sorted indices of the pinned particles.
+        stretch_i, stretch_j, stretch_rest: (E,) the unique mesh edges [m], by colour.
+        stretch_colour_offsets: (n + 1,) colour c owns `offsets[c]:offsets[c + 1]`.
+        bending_i, bending_j, bending_rest, bending_colour_offsets: the same for the
+            opposite-vertex pairs of adjacent triangles.
+        tether_particle, tether_anchor, tether_length: (T,) free particle, its nearest
+            pinned particle along mesh edges, and that edge-path length [m].
+    """
+
+    rest_positions: np.ndarray
+    mass: np.ndarray
+    inverse_mass: np.ndarray
+    pinned_indices: np.ndarray
+    stretch_i: np.ndarray
+    stretch_j: np.ndarray
+    stretch_rest: np.ndarray
+    stretch_colour_offsets: np.ndarray
+    bending_i: np.ndarray
+    bending_j: np.ndarray
+    bending_rest: np.ndarray
+    bending_colour_offsets: np.ndarray
+    tether_particle: np.ndarray
+    tether_anchor: np.ndarray
+    tether_length: np.ndarray
+
+    @property
+    def num_particles(self) -> int:
+        return self.rest_positions.shape[0]
+
+
+def mesh_edges(faces: np.ndarray) -> np.ndarray:
+    """Unique undirected edges (E, 2) int64, each row sorted, of triangles `faces` (F, 3)."""
+    pairs = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    return np.unique(np.sort(pairs, axis=1), axis=0).astype(np.int64)
+
+
+def bending_pairs(faces: np.ndarray) -> np.ndarray:
+    """Opposite-vertex pairs (B, 2) int64 of every two triangles sharing an edge.
+
+    Pairs that are mesh edges themselves or repeat are dropped; at an edge shared by more
+    than two triangles, consecutive triangles are paired.
+    """
+    half_edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    opposite = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
+    keys = np.sort(half_edges, axis=1)
+    order = np.lexsort((keys[:, 1], keys[:, 0]))
+    keys, opposite = keys[order], opposite[order]
+    same = np.all(keys[1:] == keys[:-1], axis=1)
+    pairs = np.stack([opposite[:-1][same], opposite[1:][same]], axis=1)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    if pairs.size == 0:
+        return np.zeros((0, 2), np.int64)
+    pairs = np.unique(np.sort(pairs, axis=1), axis=0).astype(np.int64)
+    edges = mesh_edges(faces)
+    stride = int(max(pairs.max(), edges.max())) + 1
+    is_edge = np.isin(pairs[:, 0] * stride + pairs[:, 1], edges[:, 0] * stride + edges[:, 1])
+    return pairs[~is_edge]
+
+
+@njit(cache=True)
+def _greedy_colours(pairs: np.ndarray, num_particles: int) -> np.ndarray:
+    """Colour of each constraint (smallest colour free at both of its particles); -1 if
+    more than 64 colours would be needed."""
+    used = np.zeros(num_particles, np.int64)
+    colours = np.empty(pairs.shape[0], np.int64)
+    for c in range(pairs.shape[0]):
+        i, j = pairs[c, 0], pairs[c, 1]
+        taken = used[i] | used[j]
+        colour = 0
+        while colour < _MAX_COLOURS and (taken >> colour) & 1:
+            colour += 1
+        if colour == _MAX_COLOURS:
+            colours[c] = -1
+            continue
+        colours[c] = colour
+        used[i] |= np.int64(1) << colour
+        used[j] |= np.int64(1) << colour
+    return colours
+
+
+def colour_sorted(
+    pairs: np.ndarray, vertices: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Constraint pairs (M, 2) sorted by graph colour: (i, j, rest lengths, offsets)."""
+    colours = _greedy_colours(pairs, vertices.shape[0])
+    if np.any(colours < 0):
+        raise ValueError(f"the cloth mesh needs more than {_MAX_COLOURS} constraint colours")
+    order = np.argsort(colours, kind="stable")
+    counts = np.bincount(colours, minlength=int(colours.max(initial=-1)) + 1)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    sorted_pairs = pairs[order]
+    i = np.ascontiguousarray(sorted_pairs[:, 0])
+    j = np.ascontiguousarray(sorted_pairs[:, 1])
+    return i, j, np.linalg.norm(vertices[i] - vertices[j], axis=1), offsets
+
+
+def tethers(
+    vertices: np.ndarray, edges: np.ndarray, pinned: np.ndarray, inverse_mass: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(particle, nearest pinned anchor, edge-path length [m]) of every free particle that
+    the mesh connects to a pinned one."""
+    if pinned.size == 0:
+        empty = np.zeros(0, np.int64)
+        return empty, empty.copy(), np.zeros(0)
+    lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    num = vertices.shape[0]
+    graph = scipy.sparse.coo_matrix((lengths, (edges[:, 0], edges[:, 1])), shape=(num, num))
+    distance, _, source = dijkstra(
+        graph.tocsr(), directed=False, indices=pinned, min_only=True, return_predecessors=True
+    )
+    particle = np.flatnonzero(np.isfinite(distance) & (inverse_mass > 0))
+    return particle.astype(np.int64), source[particle].astype(np.int64), distance[particle]
+
+
+def build_topology(
+    vertices: np.ndarray, faces: np.ndarray, pinned_indices: np.ndarray, area_density: float
+) -> ClothTopology:
+    """Precompute the constraints, colours, tethers and masses of a triangle mesh.
+
+    Args:
+        vertices: (N, 3) [m] rest positions.
+        faces: (F, 3) integer vertex indices.
+        pinned_indices: (P,) indices of particles pinned to their targets.
+        area_density: [kg/m^2].
+
+    Raises:
+        ValueError: for empty, non-finite or out-of-range input, or triangles of zero area.
+    """
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces)
+    pinned = np.unique(np.asarray(pinned_indices, dtype=np.int64).reshape(-1))
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or vertices.shape[0] == 0:
+        raise ValueError(f"vertices must have shape (N, 3) with N > 0, got {vertices.shape}")
+    if not np.all(np.isfinite(vertices)):
+        raise ValueError("vertices contain non-finite values")
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.shape[0] == 0:
+        raise ValueError(f"faces must have shape (F, 3) with F > 0, got {faces.shape}")
+    if not np.issubdtype(faces.dtype, np.integer):
+        raise ValueError(f"faces must be integers, got {faces.dtype}")
+    faces = faces.astype(np.int64)
+    num = vertices.shape[0]
+    if faces.min() < 0 or faces.max() >= num:
+        raise ValueError(f"faces index vertices outside [0, {num})")
+    if pinned.size and (pinned[0] < 0 or pinned[-1] >= num):
+        raise ValueError(f"pinned indices outside [0, {num})")
+    if not area_density > 0:
+        raise ValueError(f"area_density must be > 0, got {area_density}")
+
+    corners = vertices[faces]
+    areas = 0.5 * np.linalg.norm(
+        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+    )
+    if np.any(areas <= 1e-12):
+        raise ValueError(f"{int(np.sum(areas <= 1e-12))} degenerate (zero-area) triangles")
+    mass = area_density * np.bincount(faces.reshape(-1), np.repeat(areas / 3.0, 3), minlength=num)
+    if np.any(mass <= 0):
+        raise ValueError(f"{int(np.sum(mass <= 0))} vertices belong to no triangle")
+    inverse_mass = 1.0 / mass
+    inverse_mass[pinned] = 0.0
+
+    edges = mesh_edges(faces)
+    stretch = colour_sorted(edges, vertices)
+    bending = colour_sorted(bending_pairs(faces), vertices)
+    tether = tethers(vertices, edges, pinned, inverse_mass)
+    return ClothTopology(
+        rest_positions=vertices.copy(),
+        mass=mass,
+        inverse_mass=inverse_mass,
+        pinned_indices=pinned,
+        stretch_i=stretch[0],
+        stretch_j=stretch[1],
+        stretch_rest=stretch[2],
+        stretch_colour_offsets=stretch[3],
+        bending_i=bending[0],
+        bending_j=bending[1],
+        bending_rest=bending[2],
+        bending_colour_offsets=bending[3],
+        tether_particle=tether[0],
+        tether_anchor=tether[1],
+        tether_length=tether[2],
+    )
+
+
+@njit(cache=True)
+def max_edge_strain(
+    positions: np.ndarray, edge_i: np.ndarray, edge_j: np.ndarray, rest_lengths: np.ndarray
+) -> float:
+    """Largest edge strain `length / rest_length - 1` [-] of positions (N, 3) [m]; NaN if
+    any edge length is NaN."""
+    worst = -1.0
+    for e in range(edge_i.shape[0]):
+        i, j = edge_i[e], edge_j[e]
+        dx = positions[i, 0] - positions[j, 0]
+        dy = positions[i, 1] - positions[j, 1]
+        dz = positions[i, 2] - positions[j, 2]
+        strain = np.sqrt(dx * dx + dy * dy + dz * dz) / rest_lengths[e] - 1.0
+        if not strain <= worst:
+            worst = strain
+    return worst
+
+
+@njit(cache=True)
+def self_collision_search_radius(
+    velocities: np.ndarray, inverse_mass: np.ndarray, dt: float, distance: float
+) -> float:
+    """Radius [m] within which self-collision candidate pairs are gathered for one step.
+
+    Two particles approach by at most about twice the fastest speed times `dt`; the radius
+    adds that to the collision distance, between 0.25 and 2 collision distances.
+    """
+    fastest = 0.0
+    for i in range(velocities.shape[0]):
+        if inverse_mass[i] > 0.0:
+            speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2 + velocities[i, 2] ** 2
+            fastest = max(fastest, speed2)
+    margin = 2.0 * np.sqrt(fastest) * dt
+    return distance + min(max(margin, 0.25 * distance), 2.0 * distance)
+
+
+@njit(cache=True)
+def self_collision_pairs(
+    positions: np.ndarray,
+    rest_positions: np.ndarray,
+    search_radius: float,
+    exclusion_distance: float,
+) -> np.ndarray:
+    """Particle pairs (M, 2), i < j, closer than `search_radius` [m] now and at least
+    `exclusion_distance` [m] apart in the rest mesh, found with a uniform grid.
+
+    Cells are at least `search_radius` wide, so a pair lies in neighbouring cells; particles
+    are sorted by cell (x fastest), so the 3 neighbouring cells along x are one contiguous
+    run and a query scans 9 runs of a sorted copy of the positions.
+    """
+    num = positions.shape[0]
+    low = np.empty(3)
+    high = np.empty(3)
+    for d in range(3):
+        low[d] = positions[:, d].min()
+        high[d] = positions[:, d].max()
+    cell = search_radius
+    volume_cells = 1.0
+    for d in range(3):
+        volume_cells *= (high[d] - low[d]) / cell + 1.0
+    if volume_cells > _MAX_CELLS_PER_PARTICLE * num:
+        cell *= (volume_cells / (_MAX_CELLS_PER_PARTICLE * num)) ** (1.0 / 3.0)
+    dims = np.empty(3, np.int64)
+    for d in range(3):
+        dims[d] = np.int64((high[d] - low[d]) / cell) + 1
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    cell_index = np.empty((num, 3), np.int64)
+    flat = np.empty(num, np.int64)
+    starts = np.zeros(nx * ny * nz + 1, np.int64)
+    for i in range(num):
+        for d in range(3):
+            cell_index[i, d] = min(np.int64((positions[i, d] - low[d]) / cell), dims[d] - 1)
+        flat[i] = (cell_index[i, 2] * ny + cell_index[i, 1]) * nx + cell_index[i, 0]
+        starts[flat[i] + 1] += 1
+    for c in range(nx * ny * nz):
+        starts[c + 1] += starts[c]
+    fill = starts[:-1].copy()
+    order = np.empty(num, np.int64)
+    for i in range(num):
+        order[fill[flat[i]]] = i
+        fill[flat[i]] += 1
+    sorted_positions = np.empty((num, 3))
+    sorted_rest = np.empty((num, 3))
+    for k in range(num):
+        for d in range(3):
+            sorted_positions[k, d] = positions[order[k], d]
+            sorted_rest[k, d] = rest_positions[order[k], d]
+
+    radius2 = search_radius * search_radius
+    exclusion2 = exclusion_distance * exclusion_distance
+    capacity = 4 * num
+    pairs = np.empty((capacity, 2), np.int64)
+    count = 0
+    for a in range(num):
+        i = order[a]
+        cx, cy, cz = cell_index[i, 0], cell_index[i, 1], cell_index[i, 2]
+        x0 = max(cx - 1, 0)
+        x1 = min(cx + 1, nx - 1)
+        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                row = (z * ny + y) * nx
+                # Visiting only b > a yields each pair once.
+                for b in range(max(starts[row + x0], a + 1), starts[row + x1 + 1]):
+                    dx = sorted_positions[a, 0] - sorted_positions[b, 0]
+                    dy = sorted_positions[a, 1] - sorted_positions[b, 1]
+                    dz = sorted_positions[a, 2] - sorted_positions[b, 2]
+                    if dx * dx + dy * dy + dz * dz >= radius2:
+                        continue
+                    rx = sorted_rest[a, 0] - sorted_rest[b, 0]
+                    ry = sorted_rest[a, 1] - sorted_rest[b, 1]
+                    rz = sorted_rest[a, 2] - sorted_rest[b, 2]
+                    if rx * rx + ry * ry + rz * rz < exclusion2:
+                        continue
+                    if count == capacity:
+                        grown = np.empty((2 * capacity, 2), np.int64)
+                        grown[:count] = pairs[:count]
+                        pairs = grown
+                        capacity *= 2
+                    j = order[b]
+                    pairs[count, 0] = min(i, j)
+                    pairs[count, 1] = max(i, j)
+                    count += 1
+    return pairs[:count].copy()
+
+
+@njit(cache=True)
+def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
+    """Shares `w_i / (w_i + w_j + alpha / h^2)` of the XPBD correction each end of every
+    distance constraint takes (0 where both ends are pinned and rigid)."""
+    share_i = np.empty(con_i.shape[0])
+    share_j = np.empty(con_i.shape[0])
+    for c in range(con_i.shape[0]):
+        wi = inverse_mass[con_i[c]]
+        wj = inverse_mass[con_j[c]]
+        denominator = wi + wj + alpha_tilde
+        share_i[c] = wi / denominator if denominator > 0.0 else 0.0
+        share_j[c] = wj / denominator if denominator > 0.0 else 0.0
+    return share_i, share_j
+
+
+# Approximate reciprocals and square roots change results at round-off level and make
+# this, the hot loop, two to three times faster.
+@njit(cache=True, fastmath={"arcp", "afn", "contract"})
+def _solve_distance_constraints(positions, con_i, con_j, rest, share_i, share_j):
+    """One Gauss-Seidel sweep of XPBD distance constraints with lambda starting at 0:
+    each end moves by its share of `(rest - length)` along the constraint."""
+    for c in range(con_i.shape[0]):
+        i = con_i[c]
+        j = con_j[c]
+        dx = positions[i, 0] - positions[j, 0]
+        dy = positions[i, 1] - positions[j, 1]
+        dz = positions[i, 2] - positions[j, 2]
+        length2 = dx * dx + dy * dy + dz * dz
+        if length2 < 1e-24:
+            continue
+        s = rest[c] / np.sqrt(length2) - 1.0
+        si = share_i[c] * s
+        sj = share_j[c] * s
+        positions[i, 0] += si * dx
+        positions[i, 1] += si * dy
+        positions[i, 2] += si * dz
+        positions[j, 0] -= sj * dx
+        positions[j, 1] -= sj * dy
+        positions[j, 2] -= sj * dz
+
+
+@njit(cache=True)
+def _solve_tethers(positions, particle, anchor, length):
+    """Pull each tethered particle back within its tether length of its anchor."""
+    for t in range(particle.shape[0]):
+        i = particle[t]
+        a = anchor[t]
+        dx = positions[i, 0] - positions[a, 0]
+        dy = positions[i, 1] - positions[a, 1]
+        dz = positions[i, 2] - positions[a, 2]
+        distance2 = dx * dx + dy * dy + dz * dz
+        if distance2 <= length[t] * length[t]:
+            continue
+        s = length[t] / np.sqrt(distance2) - 1.0
+        positions[i, 0] += s * dx
+        positions[i, 1] += s * dy
+        positions[i, 2] += s * dz
+
+
+@njit(cache=True)
+def _separate_pairs(positions, inverse_mass, pairs, distance, shift, count):
+    """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle."""
+    shift[:] = 0.0
+    count[:] = 0
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        wi = inverse_mass[i]
+        wj = inverse_mass[j]
+        dx = positions[i, 0] - positions[j, 0]
+        dy = positions[i, 1] - positions[j, 1]
+        dz = positions[i, 2] - positions[j, 2]
+        length2 = dx * dx + dy * dy + dz * dz
+        if length2 >= distance * distance or length2 < 1e-24 or wi + wj <= 0.0:
+            continue
+        length = np.sqrt(length2)
+        s = (distance - length) / ((wi + wj) * length)
+        shift[i, 0] += wi * s * dx
+        shift[i, 1] += wi * s * dy
+        shift[i, 2] += wi * s * dz
+        shift[j, 0] -= wj * s * dx
+        shift[j, 1] -= wj * s * dy
+        shift[j, 2] -= wj * s * dz
+        count[i] += 1
+        count[j] += 1
+    for i in range(positions.shape[0]):
+        if count[i] > 0:
+            for d in range(3):
+                positions[i, d] += shift[i, d] / count[i]
+
+
+@njit(cache=True)
+def _axis_normal(sx, sy, sz):
+    """Unit normal of segment direction (sx, sy, sz) nearest to +z (x for a vertical
+    segment, z for a point): where a particle exactly on a capsule axis leaves."""
+    length2 = sx * sx + sy * sy + sz * sz
+    if length2 <= 1e-24:
+        return 0.0, 0.0, 1.0
+    inverse = 1.0 / np.sqrt(length2)
+    ux, uy, uz = sx * inverse, sy * inverse, sz * inverse
+    nx, ny, nz = -uz * ux, -uz * uy, 1.0 - uz * uz
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if norm < 1e-9:
+        return 1.0, 0.0, 0.0
+    return nx / norm, ny / norm, nz / norm
+
+
+@njit(cache=True)
+def _collide_capsules(
+    positions,
+    substep_start,
+    mass,
+    inverse_mass,
+    caps_now,
+    caps_before,
+    thickness,
+    friction,
+    impulses,
+):
+    """Push free particles out of the capsules with friction; add m * correction to
+    impulses (N, 3)."""
+    num_caps = caps_now.shape[0]
+    for k in range(num_caps):
+        ax, ay, az = caps_now[k, 0], caps_now[k, 1], caps_now[k, 2]
+        sx, sy, sz = caps_now[k, 3] - ax, caps_now[k, 4] - ay, caps_now[k, 5] - az
+        reach = caps_now[k, 6] + thickness
+        length2 = sx * sx + sy * sy + sz * sz
+        inverse_length2 = 1.0 / length2 if length2 > 1e-24 else 0.0
+        bx, by, bz = caps_before[k, 0], caps_before[k, 1], caps_before[k, 2]
+        tx_, ty_, tz_ = caps_before[k, 3] - bx, caps_before[k, 4] - by, caps_before[k, 5] - bz
+        # Particles outside the capsule's bounding box cannot touch it.
+        lox = min(ax, ax + sx) - reach
+        hix = max(ax, ax + sx) + reach
+        loy = min(ay, ay + sy) - reach
+        hiy = max(ay, ay + sy) + reach
+        loz = min(az, az + sz) - reach
+        hiz = max(az, az + sz) + reach
+        for i in range(positions.shape[0]):
+            x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+            if x < lox or x > hix or y < loy or y > hiy or z < loz or z > hiz:
+                continue
+            if inverse_mass[i] <= 0.0:
+                continue
+            px, py, pz = x - ax, y - ay, z - az
+            u = min(max((px * sx + py * sy + pz * sz) * inverse_length2, 0.0), 1.0)
+            nx, ny, nz = px - u * sx, py - u * sy, pz - u * sz
+            dist2 = nx * nx + ny * ny + nz * nz
+            if dist2 >= reach * reach:
+                continue
+            dist = np.sqrt(dist2)
+            if dist > 1e-9:
+                nx, ny, nz = nx / dist, ny / dist, nz / dist
+            else:
+                nx, ny, nz = _axis_normal(sx, sy, sz)
+            penetration = reach - dist
+            x += penetration * nx
+            y += penetration * ny
+            z += penetration * nz
+            if friction > 0.0:
+                # Slip relative to the capsule's surface point under the particle.
+                rx = x - substep_start[i, 0] - (ax + u * sx - bx - u * tx_)
+                ry = y - substep_start[i, 1] - (ay + u * sy - by - u * ty_)
+                rz = z - substep_start[i, 2] - (az + u * sz - bz - u * tz_)
+                normal_part = rx * nx + ry * ny + rz * nz
+                rx -= normal_part * nx
+                ry -= normal_part * ny
+                rz -= normal_part * nz
+                slip = np.sqrt(rx * rx + ry * ry + rz * rz)
+                limit = friction * penetration
+                scale = 1.0 if slip <= limit else limit / slip
+                x -= scale * rx
+                y -= scale * ry
+                z -= scale * rz
+            impulses[i, 0] += mass[i] * (x - positions[i, 0])
+            impulses[i, 1] += mass[i] * (y - positions[i, 1])
+            impulses[i, 2] += mass[i] * (z - positions[i, 2])
+            positions[i, 0] = x
+            positions[i, 1] = y
+            positions[i, 2] = z
+
+
+@njit(cache=True)
+def step_cloth(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    contact_forces: np.ndarray,
+    mass: np.ndarray,
+    inverse_mass: np.ndarray,
+    stretch_i: np.ndarray,
+    stretch_j: np.ndarray,
+    stretch_rest: np.ndarray,
+    bending_i: np.ndarray,
+    bending_j: np.ndarray,
+    bending_rest: np.ndarray,
+    tether_particle: np.ndarray,
+    tether_anchor: np.ndarray,
+    tether_length: np.ndarray,
+    pinned_indices: np.ndarray,
+    pin_start: np.ndarray,
+    pin_end: np.ndarray,
+    capsules_start: np.ndarray,
+    capsules_end: np.ndarray,
+    rest_positions: np.ndarray,
+    gravity: np.ndarray,
+    dt: float,
+    substeps: int,
+    stretch_compliance: float,
+    bending_compliance: float,
+    damping: float,
+    friction: float,
+    thickness: float,
+    self_collision_distance: float,
+) -> int:
+    """Advance the cloth by one step `dt` [s] in place (see the module docstring).
+
+    Args:
+        positions, velocities: (N, 3) [m], [m/s], updated in place.
+        contact_forces: (N, 3) [N] output, the mean force the capsules exert on each
+            particle during the step.
+        mass, inverse_mass, stretch_*, bending_*, tether_*: from `ClothTopology`.
+        pinned_indices: (P,) int64; pin_start, pin_end: (P, 3) [m] their targets at the
+            start and end of the step.
+        capsules_start, capsules_end: (K, 7) capsules at the start and end of the step.
+        rest_positions: (N, 3) [m], for the self-collision exclusion.
+        gravity: (3,) [m/s^2].
+        substeps: >= 1. stretch_compliance, bending_compliance: [m/N]. damping: [1/s].
+        friction: Coulomb coefficient [-]. thickness: [m] gap kept from capsule surfaces.
+        self_collision_distance: [m]; 0 turns self-collision off.
+
+    Returns:
+        The number of self-collision candidate pairs used in this step.
+    """
+    num = positions.shape[0]
+    h = dt / substeps
+    decay = np.exp(-damping * h)
+    gx, gy, gz = gravity[0] * h, gravity[1] * h, gravity[2] * h
+    substep_start = np.empty_like(positions)
+    stretch_wi, stretch_wj = _correction_weights(
+        inverse_mass, stretch_i, stretch_j, stretch_compliance / (h * h)
+    )
+    bend_i, bend_j = _correction_weights(
+        inverse_mass, bending_i, bending_j, bending_compliance / (h * h)
+    )
+    impulses = np.zeros_like(positions)
+    caps_before = capsules_start.copy()
+    caps_now = np.empty_like(capsules_start)
+
+    pairs = np.zeros((0, 2), np.int64)
+    if self_collision_distance > 0.0:
+        radius = self_collision_search_radius(velocities, inverse_mass, dt, self_collision_distance)
+        exclusion = SELF_COLLISION_EXCLUSION * self_collision_distance
+        pairs = self_collision_pairs(positions, rest_positions, radius, exclusion)
+    shift = np.zeros_like(positions)
+    count = np.zeros(num, np.int64)
+
+    for sub in range(substeps):
+        fraction = (sub + 1) / substeps
+        for k in range(capsules_start.shape[0]):
+            for d in range(7):
+                caps_now[k, d] = (1.0 - fraction) * capsules_start[k, d] + fraction * (
+                    capsules_end[k, d]
+                )
+        for i in range(num):
+            substep_start[i, 0] = positions[i, 0]
+            substep_start[i, 1] = positions[i, 1]
+            substep_start[i, 2] = positions[i, 2]
+            if inverse_mass[i] > 0.0:
+                velocities[i, 0] = (velocities[i, 0] + gx) * decay
+                velocities[i, 1] = (velocities[i, 1] + gy) * decay
+                velocities[i, 2] = (velocities[i, 2] + gz) * decay
+                positions[i, 0] += velocities[i, 0] * h
+                positions[i, 1] += velocities[i, 1] * h
+                positions[i, 2] += velocities[i, 2] * h
+        for p in range(pinned_indices.shape[0]):
+            i = pinned_indices[p]
+            for d in range(3):
+                positions[i, d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
+
+        _solve_distance_constraints(positions, bending_i, bending_j, bending_rest, bend_i, bend_j)
+        _solve_distance_constraints(
+            positions, stretch_i, stretch_j, stretch_rest, stretch_wi, stretch_wj
+        )
+        _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
+        if pairs.shape[0] > 0:
+            _separate_pairs(positions, inverse_mass, pairs, self_collision_distance, shift, count)
+        if capsules_start.shape[0] > 0:
+            _collide_capsules(
+                positions,
+                substep_start,
+                mass,
+                inverse_mass,
+                caps_now,
+                caps_before,
+                thickness,
+                friction,
+                impulses,
+            )
+            caps_before[:, :] = caps_now
+
+        inverse_h = 1.0 / h
+        for i in range(num):
+            for d in range(3):
+                velocities[i, d] = (positions[i, d] - substep_start[i, d]) * inverse_h
+
+    for i in range(num):
+        for d in range(3):
+            contact_forces[i, d] = impulses[i, d] / (h * dt)
+    return pairs.shape[0]

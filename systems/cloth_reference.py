@@ -1,0 +1,201 @@
+"""Vectorized numpy implementation of the cloth step of `systems.cloth_kernels`.
+
+The same model, in the same order, as `cloth_kernels.step_cloth` (see its module
+docstring), written the straightforward vectorized way: one numpy pass per constraint
+colour (constraints of one colour share no particle, so a gather with `np.take` and a plain
+indexed store reproduce the sequential Gauss-Seidel sweep exactly), `np.bincount` scatters
+for the self-collision sums, a loop over capsules vectorized over particles, and a k-d tree
+for the self-collision candidate pairs. It is the benchmark's baseline and an independent
+cross-check of the compiled kernel.
+"""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from systems.cloth_kernels import SELF_COLLISION_EXCLUSION, self_collision_search_radius
+
+
+def _candidate_pairs(
+    positions: np.ndarray, rest_positions: np.ndarray, radius: float, exclusion: float
+) -> np.ndarray:
+    pairs = cKDTree(positions).query_pairs(radius, output_type="ndarray").astype(np.int64)
+    rest_gap = rest_positions[pairs[:, 0]] - rest_positions[pairs[:, 1]]
+    return pairs.reshape(-1, 2)[np.einsum("ij,ij->i", rest_gap, rest_gap) >= exclusion**2]
+
+
+def _solve_distance_constraints(
+    positions: np.ndarray, colours: list[tuple], alpha_tilde: float
+) -> None:
+    for ci, cj, rest, wi, wj in colours:
+        delta = np.take(positions, ci, axis=0) - np.take(positions, cj, axis=0)
+        length = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+        denominator = wi + wj + alpha_tilde
+        valid = (length >= 1e-12) & (denominator > 0.0)
+        s = np.zeros_like(length)
+        s[valid] = (rest[valid] - length[valid]) / (denominator[valid] * length[valid])
+        positions[ci] += (wi * s)[:, None] * delta
+        positions[cj] -= (wj * s)[:, None] * delta
+
+
+def _by_colour(con_i, con_j, rest, offsets, inverse_mass) -> list[tuple]:
+    return [
+        (con_i[a:b], con_j[a:b], rest[a:b], inverse_mass[con_i[a:b]], inverse_mass[con_j[a:b]])
+        for a, b in zip(offsets[:-1], offsets[1:], strict=True)
+    ]
+
+
+def _solve_tethers(positions, particle, anchor, length) -> None:
+    delta = positions[particle] - positions[anchor]
+    distance = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+    taut = distance > length
+    positions[particle[taut]] += (length[taut] / distance[taut] - 1.0)[:, None] * delta[taut]
+
+
+def _separate_pairs(positions, inverse_mass, pairs, distance) -> None:
+    pi, pj = pairs[:, 0], pairs[:, 1]
+    wi, wj = inverse_mass[pi], inverse_mass[pj]
+    delta = positions[pi] - positions[pj]
+    length2 = np.einsum("ij,ij->i", delta, delta)
+    close = (length2 < distance * distance) & (length2 >= 1e-24) & (wi + wj > 0.0)
+    if not np.any(close):
+        return
+    pi, pj, wi, wj, delta = pi[close], pj[close], wi[close], wj[close], delta[close]
+    length = np.sqrt(length2[close])
+    s = (distance - length) / ((wi + wj) * length)
+    num = positions.shape[0]
+    shift = np.empty((num, 3))
+    for d in range(3):
+        shift[:, d] = np.bincount(pi, wi * s * delta[:, d], minlength=num)
+        shift[:, d] -= np.bincount(pj, wj * s * delta[:, d], minlength=num)
+    count = np.bincount(pi, minlength=num) + np.bincount(pj, minlength=num)
+    touched = count > 0
+    positions[touched] += shift[touched] / count[touched, None]
+
+
+def _axis_normal(segment: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(segment)
+    if length <= 1e-12:
+        return np.array([0.0, 0.0, 1.0])
+    axis = segment / length
+    normal = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
+    norm = np.linalg.norm(normal)
+    return normal / norm if norm >= 1e-9 else np.array([1.0, 0.0, 0.0])
+
+
+def _collide_capsules(
+    positions, substep_start, mass, free, caps_now, caps_before, thickness, friction, impulses
+) -> None:
+    for k in range(caps_now.shape[0]):
+        a = caps_now[k, 0:3]
+        segment = caps_now[k, 3:6] - a
+        reach = caps_now[k, 6] + thickness
+        length2 = segment @ segment
+        relative = positions[free] - a
+        u = np.zeros(relative.shape[0])
+        if length2 > 1e-24:
+            u = np.clip(relative @ segment / length2, 0.0, 1.0)
+        normal = relative - u[:, None] * segment
+        dist2 = np.einsum("ij,ij->i", normal, normal)
+        hit = dist2 < reach * reach
+        if not np.any(hit):
+            continue
+        index, u, normal = free[hit], u[hit], normal[hit]
+        dist = np.sqrt(dist2[hit])
+        on_axis = dist <= 1e-9
+        normal[~on_axis] /= dist[~on_axis, None]
+        normal[on_axis] = _axis_normal(segment)
+        penetration = reach - dist
+        moved = positions[index] + penetration[:, None] * normal
+        if friction > 0.0:
+            b = caps_before[k, 0:3]
+            surface = a + u[:, None] * segment - (b + u[:, None] * (caps_before[k, 3:6] - b))
+            slip = moved - substep_start[index] - surface
+            slip -= np.einsum("ij,ij->i", slip, normal)[:, None] * normal
+            slip_length = np.sqrt(np.einsum("ij,ij->i", slip, slip))
+            limit = friction * penetration
+            scale = np.ones_like(slip_length)
+            kinetic = slip_length > limit
+            scale[kinetic] = limit[kinetic] / slip_length[kinetic]
+            moved -= scale[:, None] * slip
+        impulses[index] += mass[index, None] * (moved - positions[index])
+        positions[index] = moved
+
+
+def step_cloth_reference(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    contact_forces: np.ndarray,
+    mass: np.ndarray,
+    inverse_mass: np.ndarray,
+    stretch_i: np.ndarray,
+    stretch_j: np.ndarray,
+    stretch_rest: np.ndarray,
+    stretch_colour_offsets: np.ndarray,
+    bending_i: np.ndarray,
+    bending_j: np.ndarray,
+    bending_rest: np.ndarray,
+    bending_colour_offsets: np.ndarray,
+    tether_particle: np.ndarray,
+    tether_anchor: np.ndarray,
+    tether_length: np.ndarray,
+    pinned_indices: np.ndarray,
+    pin_start: np.ndarray,
+    pin_end: np.ndarray,
+    capsules_start: np.ndarray,
+    capsules_end: np.ndarray,
+    rest_positions: np.ndarray,
+    gravity: np.ndarray,
+    dt: float,
+    substeps: int,
+    stretch_compliance: float,
+    bending_compliance: float,
+    damping: float,
+    friction: float,
+    thickness: float,
+    self_collision_distance: float,
+) -> int:
+    """Same arguments, units and result as `cloth_kernels.step_cloth`, plus the colour
+    offsets of the stretch and bending constraints (from `ClothTopology`)."""
+    h = dt / substeps
+    decay = np.exp(-damping * h)
+    free = np.flatnonzero(inverse_mass > 0.0)
+    impulses = np.zeros_like(positions)
+    caps_before = capsules_start.copy()
+    stretch = _by_colour(stretch_i, stretch_j, stretch_rest, stretch_colour_offsets, inverse_mass)
+    bending = _by_colour(bending_i, bending_j, bending_rest, bending_colour_offsets, inverse_mass)
+
+    pairs = np.zeros((0, 2), np.int64)
+    if self_collision_distance > 0.0:
+        radius = self_collision_search_radius(velocities, inverse_mass, dt, self_collision_distance)
+        exclusion = SELF_COLLISION_EXCLUSION * self_collision_distance
+        pairs = _candidate_pairs(positions, rest_positions, radius, exclusion)
+
+    for sub in range(substeps):
+        fraction = (sub + 1) / substeps
+        caps_now = (1.0 - fraction) * capsules_start + fraction * capsules_end
+        substep_start = positions.copy()
+        velocities[free] = (velocities[free] + gravity * h) * decay
+        positions[free] += velocities[free] * h
+        positions[pinned_indices] = (1.0 - fraction) * pin_start + fraction * pin_end
+        _solve_distance_constraints(positions, bending, bending_compliance / (h * h))
+        _solve_distance_constraints(positions, stretch, stretch_compliance / (h * h))
+        _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
+        if pairs.shape[0] > 0:
+            _separate_pairs(positions, inverse_mass, pairs, self_collision_distance)
+        if capsules_start.shape[0] > 0:
+            _collide_capsules(
+                positions,
+                substep_start,
+                mass,
+                free,
+                caps_now,
+                caps_before,
+                thickness,
+                friction,
+                impulses,
+            )
+            caps_before = caps_now
+        velocities[:] = (positions - substep_start) * (1.0 / h)
+
+    contact_forces[:] = impulses / (h * dt)
+    return pairs.shape[0]

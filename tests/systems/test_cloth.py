@@ -1,0 +1,286 @@
+"""Physical invariants of the PBD cloth kernels (`systems.cloth_kernels`) through the
+plain `ClothStepper`, and agreement of the compiled kernel with the numpy reference."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from systems.cloth import STATUS_OK, STATUS_UNSTABLE, ClothParams, ClothStepper
+from systems.cloth_kernels import build_topology
+
+NO_CAPSULES = np.zeros((0, 7))
+
+
+def make_sheet(
+    columns: int, rows: int, spacing: float, origin=(0.0, 0.0, 0.0), vertical: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """A rectangular triangulated sheet: vertices (rows * columns, 3) [m] and faces.
+
+    Horizontal sheets span x and y at height origin z; vertical ones span x and z (row 0
+    at the top). Vertex index = row * columns + column.
+    """
+    column, row = np.meshgrid(np.arange(columns), np.arange(rows))
+    u = column.reshape(-1) * spacing
+    v = row.reshape(-1) * spacing
+    zeros = np.zeros_like(u)
+    local = np.stack([u, zeros, -v] if vertical else [u, v, zeros], axis=1)
+    vertices = local + np.asarray(origin, dtype=float)
+    faces = []
+    for r in range(rows - 1):
+        for c in range(columns - 1):
+            a = r * columns + c
+            # Alternate the diagonal so that the sheet has no preferred shear direction.
+            if (r + c) % 2 == 0:
+                faces += [[a, a + 1, a + columns + 1], [a, a + columns + 1, a + columns]]
+            else:
+                faces += [[a, a + 1, a + columns], [a + 1, a + columns + 1, a + columns]]
+    return vertices, np.asarray(faces, dtype=np.int64)
+
+
+def capsule(a, b, radius) -> np.ndarray:
+    """One capsule row (1, 7): endpoints a, b [m] and radius [m]."""
+    return np.concatenate([a, b, [radius]]).reshape(1, 7)
+
+
+def distance_to_axis(points: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Distance [m] of points (N, 3) from the segment of capsule row (7,)."""
+    a, b = row[0:3], row[3:6]
+    segment = b - a
+    u = np.clip((points - a) @ segment / (segment @ segment), 0.0, 1.0)
+    return np.linalg.norm(points - (a + u[:, None] * segment), axis=1)
+
+
+def hanging_sheet(params: ClothParams, columns=21, rows=21, spacing=0.02):
+    """A vertical sheet in the x-z plane pinned along its top row."""
+    vertices, faces = make_sheet(columns, rows, spacing, origin=(-0.2, 0.0, 1.0), vertical=True)
+    return ClothStepper(vertices, faces, np.arange(columns), params)
+
+
+def test_pinned_particles_do_not_move():
+    params = ClothParams(friction=0.5)
+    dut = hanging_sheet(params)
+    pinned = dut.topology.pinned_indices
+    start = dut.positions[pinned].copy()
+    # A capsule sweeps through the sheet just below the pins at 0.3 m/s.
+    for step in range(60):
+        y = -0.09 + 0.003 * step
+        dut.step(capsule([-0.3, y, 0.93], [0.3, y, 0.93], 0.04))
+        assert dut.status == STATUS_OK
+    assert np.array_equal(dut.positions[pinned], start)
+    assert np.all(dut.velocities[pinned] == 0.0)
+
+
+def test_pinned_particles_follow_moving_targets():
+    dut = hanging_sheet(ClothParams())
+    pinned = dut.topology.pinned_indices
+    targets = dut.positions[pinned].copy()
+    for _ in range(30):
+        targets = targets + np.array([0.003, 0.0, 0.001])
+        dut.step(NO_CAPSULES, pin_targets=targets)
+    np.testing.assert_allclose(dut.positions[pinned], targets, atol=1e-12)
+    np.testing.assert_allclose(dut.velocities[pinned], [[0.3, 0.0, 0.1]] * len(pinned), atol=1e-9)
+
+
+def test_free_fall_follows_half_g_t_squared():
+    params = ClothParams(damping=0.0)
+    vertices, faces = make_sheet(8, 8, 0.02, origin=(0.0, 0.0, 2.0))
+    dut = ClothStepper(vertices, faces, [], params)
+    steps = 50
+    for _ in range(steps):
+        dut.step(NO_CAPSULES)
+    t = steps * params.time_step
+    drop = vertices[:, 2] - dut.positions[:, 2]
+    # Symplectic Euler over M substeps falls g h^2 M (M + 1) / 2 = g t^2 / 2 (1 + 1/M).
+    substeps_total = steps * params.substeps
+    expected = 0.5 * 9.81 * t**2
+    np.testing.assert_allclose(drop, expected, rtol=1.5 / substeps_total)
+    np.testing.assert_allclose(dut.velocities[:, 2], -9.81 * t, rtol=1e-9)
+    np.testing.assert_allclose(dut.positions[:, :2], vertices[:, :2], atol=1e-12)
+
+
+def test_rest_edge_lengths_hold_under_gravity():
+    dut = hanging_sheet(ClothParams())
+    for _ in range(150):
+        dut.step(NO_CAPSULES)
+    assert dut.status == STATUS_OK
+    assert dut.max_edge_strain() < 0.05
+    # The sheet hangs: it has not collapsed sideways and kept its height.
+    height = dut.positions[:, 2].max() - dut.positions[:, 2].min()
+    assert 0.4 * 0.99 < height < 0.4 * 1.05
+
+
+def test_no_particle_inside_a_moving_capsule_and_no_tunnelling():
+    params = ClothParams(friction=0.2)
+    thickness = params.thickness
+    dut = hanging_sheet(params, columns=31, rows=26, spacing=0.02)
+    radius = 0.05
+    speed = 0.5  # [m/s] along +y, through the sheet's plane y = 0
+    y0 = -0.08
+    for step in range(1, 61):
+        y = y0 + speed * params.time_step * step
+        row = capsule([-0.1, y, 0.75], [0.1, y, 0.75], radius)[0]
+        dut.step(row)
+        depth = radius + thickness - distance_to_axis(dut.positions, row)
+        assert depth.max() < 1e-6, f"step {step}: a particle {depth.max():.2e} m inside"
+    # The capsule has travelled 0.22 m past the sheet's plane; the cloth wraps its front:
+    # no particle at the capsule's height over its length is behind its axis.
+    x, y, z = dut.positions.T
+    beside = (np.abs(x) < 0.1) & (np.abs(z - 0.75) < 0.5 * radius)
+    assert np.any(beside)
+    assert np.all(y[beside] > y0 + speed * params.time_step * 60)
+    assert dut.status == STATUS_OK
+
+
+def drape_over_capsule(friction: float, steps: int):
+    """A horizontal sheet released above a static horizontal capsule, off centre."""
+    params = ClothParams(friction=friction, self_collision=False)
+    vertices, faces = make_sheet(17, 9, 0.02, origin=(-0.14, -0.08, 0.06))
+    dut = ClothStepper(vertices, faces, [], params)
+    row = capsule([0.0, -0.3, 0.0], [0.0, 0.3, 0.0], 0.03)[0]
+    for _ in range(steps):
+        dut.step(row)
+    return dut, row
+
+
+@pytest.mark.parametrize("friction", [0.0, 1.0])
+def test_friction_holds_a_drape_or_lets_it_slide(friction):
+    dut, row = drape_over_capsule(friction, steps=200)
+    assert dut.status == STATUS_OK
+    centroid = dut.positions.mean(axis=0)
+    lying_on_capsule = distance_to_axis(dut.positions, row) < 0.03 + 0.006
+    if friction == 1.0:
+        # Held: still hanging across the capsule, both sides down.
+        assert lying_on_capsule.sum() >= 9
+        assert centroid[2] > -0.06
+        assert abs(centroid[0]) < 0.03
+    else:
+        # Slid off towards the longer side and fell.
+        assert not np.any(lying_on_capsule)
+        assert centroid[2] < -1.0
+
+
+def test_contact_forces_zero_without_contact():
+    vertices, faces = make_sheet(8, 8, 0.02, origin=(0.0, 0.0, 1.0))
+    dut = ClothStepper(vertices, faces, [], ClothParams())
+    far_capsule = capsule([0.0, 0.0, 0.0], [0.5, 0.0, 0.0], 0.05)
+    for _ in range(10):
+        dut.step(far_capsule)
+        assert np.all(dut.contact_forces == 0.0)
+
+
+def test_contact_forces_point_away_from_the_capsule_and_carry_the_weight():
+    dut, row = drape_over_capsule(friction=1.0, steps=200)
+    forces = dut.contact_forces
+    touching = np.linalg.norm(forces, axis=1) > 0.0
+    assert touching.sum() >= 10
+    a, b = row[0:3], row[3:6]
+    segment = b - a
+    points = dut.positions[touching]
+    u = np.clip((points - a) @ segment / (segment @ segment), 0.0, 1.0)
+    outward = points - (a + u[:, None] * segment)
+    outward /= np.linalg.norm(outward, axis=1, keepdims=True)
+    along = np.einsum("ij,ij->i", forces[touching], outward)
+    assert np.all(along > 0.0)
+    # At rest on the capsule alone, the contact forces carry the sheet's weight.
+    weight = dut.topology.mass.sum() * 9.81
+    np.testing.assert_allclose(forces.sum(axis=0), [0.0, 0.0, weight], atol=0.1 * weight)
+
+
+def two_layers(self_collision: bool):
+    """A sheet pinned along its border and a free sheet falling onto it from 6 cm above,
+    offset by half a grid cell (the worst case for particle-based self-collision)."""
+    columns, spacing = 15, 0.0125
+    lower, faces = make_sheet(columns, columns, spacing, origin=(0.0, 0.0, 1.0))
+    upper = lower + np.array([0.5 * spacing + 0.02, 0.5 * spacing + 0.02, 0.06])
+    border = np.flatnonzero(
+        (np.isclose(lower[:, 0], 0.0) | np.isclose(lower[:, 0], lower[:, 0].max()))
+        | (np.isclose(lower[:, 1], 0.0) | np.isclose(lower[:, 1], lower[:, 1].max()))
+    )
+    vertices = np.concatenate([lower, upper])
+    all_faces = np.concatenate([faces, faces + lower.shape[0]])
+    params = ClothParams(self_collision=self_collision, self_collision_distance=0.01)
+    dut = ClothStepper(vertices, all_faces, border, params)
+    for _ in range(100):
+        dut.step(NO_CAPSULES)
+    num_lower = lower.shape[0]
+    return dut.positions[:num_lower], dut.positions[num_lower:], dut
+
+
+def height_above_lower_layer(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Height [m] of every upper particle over the nearest lower particle in x, y."""
+    _, nearest = cKDTree(lower[:, :2]).query(upper[:, :2])
+    return upper[:, 2] - lower[nearest, 2]
+
+
+def test_self_collision_keeps_two_falling_layers_apart():
+    lower, upper, dut = two_layers(self_collision=True)
+    assert dut.status == STATUS_OK
+    assert dut.num_self_collision_pairs > 0
+    # Upper particles inside the lower sheet's border (outside, the upper one drapes over
+    # the edge) are above it.
+    inside = np.all((upper[:, :2] > 0.01) & (upper[:, :2] < 0.165), axis=1)
+    assert inside.sum() > 100
+    assert np.all(height_above_lower_layer(lower, upper[inside]) > 0.0)
+
+
+def test_without_self_collision_the_layers_pass_through_each_other():
+    lower, upper, _ = two_layers(self_collision=False)
+    assert np.any(height_above_lower_layer(lower, upper) < 0.0)
+
+
+def test_numba_kernel_matches_numpy_reference():
+    params = ClothParams(friction=0.6, self_collision=True, self_collision_distance=0.012)
+    vertices, faces = make_sheet(15, 15, 0.02, origin=(-0.14, 0.0, 0.5), vertical=True)
+    pins = np.arange(15)
+    compiled = ClothStepper(vertices, faces, pins, params, backend="numba")
+    reference = ClothStepper(vertices, faces, pins, params, backend="numpy")
+    for step in range(40):
+        y = -0.06 + 0.004 * step
+        capsules = np.concatenate(
+            [
+                capsule([-0.1, y, 0.3], [0.1, y, 0.35], 0.04),
+                capsule([0.1, y, 0.35], [0.1, y, 0.2], 0.03),
+            ]
+        )
+        targets = vertices[pins] + [0.0, 0.002 * step, 0.0]
+        compiled.step(capsules, targets)
+        reference.step(capsules, targets)
+    assert compiled.num_self_collision_pairs == reference.num_self_collision_pairs
+    assert np.abs(compiled.contact_forces).max() > 0.0
+    np.testing.assert_allclose(compiled.positions, reference.positions, atol=1e-9)
+    np.testing.assert_allclose(compiled.velocities, reference.velocities, atol=1e-6)
+    np.testing.assert_allclose(compiled.contact_forces, reference.contact_forces, atol=1e-6)
+
+
+def test_unstable_state_is_frozen_and_labelled():
+    dut = hanging_sheet(ClothParams())
+    dut.step(NO_CAPSULES)
+    before = dut.positions.copy()
+    bad = capsule([0.0, 0.0, np.nan], [0.0, 0.1, 0.9], 0.05)
+    assert dut.step(bad) == STATUS_UNSTABLE
+    assert dut.step(capsule([0.0, 0.0, 0.0], [0.0, 0.1, 0.0], 0.05)) == STATUS_UNSTABLE
+    assert np.array_equal(dut.positions, before)
+    # A particle thrown faster than max_speed also marks the cloth unstable.
+    thrown = hanging_sheet(ClothParams(max_speed=5.0))
+    thrown.velocities[-1] = [0.0, 100.0, 0.0]
+    assert thrown.step(NO_CAPSULES) == STATUS_UNSTABLE
+
+
+@pytest.mark.parametrize(
+    "vertices, faces, message",
+    [
+        (np.zeros((0, 3)), np.zeros((0, 3), int), "vertices"),
+        (np.full((3, 3), np.nan), np.array([[0, 1, 2]]), "non-finite"),
+        (np.eye(3), np.array([[0, 1, 3]]), "outside"),
+        (np.zeros((3, 3)), np.array([[0, 1, 2]]), "degenerate"),
+    ],
+)
+def test_bad_meshes_are_rejected_clearly(vertices, faces, message):
+    with pytest.raises(ValueError, match=message):
+        build_topology(vertices, faces, [], area_density=0.2)
+
+
+def test_bad_params_are_rejected_clearly():
+    vertices, faces = make_sheet(3, 3, 0.1)
+    with pytest.raises(ValueError, match="substeps"):
+        ClothStepper(vertices, faces, [], ClothParams(substeps=0))
