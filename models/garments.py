@@ -942,18 +942,17 @@ def _read_obj_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError as error:
         raise GarmentError(f"cannot read garment mesh {path}: {error}") from error
-    lines = [
-        line
-        for line in text.splitlines()
-        if line.split(maxsplit=1)[:1] and line.split(maxsplit=1)[0] in _OBJ_GEOMETRY_STATEMENTS
-    ]
-    if not any(line.startswith("v ") for line in lines) or not any(
-        line.startswith("f ") for line in lines
-    ):
+    statements = [line.split() for line in text.splitlines()]
+    statements = [words for words in statements if words and words[0] in _OBJ_GEOMETRY_STATEMENTS]
+    vertex_lines = [words[1:] for words in statements if words[0] == "v"]
+    if not vertex_lines or not any(words[0] == "f" for words in statements):
         raise GarmentError(f"garment mesh {path} is empty: it has no vertices or no faces")
-    vertex_rows = np.array(
-        [[float(x) for x in line.split()[1:4]] for line in lines if line.startswith("v ")]
-    )
+    try:
+        if any(len(coordinates) < 3 for coordinates in vertex_lines):
+            raise ValueError("every vertex line needs 3 coordinates")
+        vertex_rows = np.array([coordinates[:3] for coordinates in vertex_lines], dtype=float)
+    except ValueError as error:
+        raise GarmentError(f"garment mesh {path} has a malformed vertex line: {error}") from error
     if not np.all(np.isfinite(vertex_rows)):
         bad = int(np.flatnonzero(~np.isfinite(vertex_rows).all(axis=1))[0])
         raise GarmentError(
@@ -961,7 +960,10 @@ def _read_obj_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
         )
     try:
         mesh = trimesh.load(
-            io.StringIO("\n".join(lines)), file_type="obj", process=False, force="mesh"
+            io.StringIO("\n".join(" ".join(words) for words in statements)),
+            file_type="obj",
+            process=False,
+            force="mesh",
         )
     except Exception as error:  # trimesh raises many types for malformed files
         raise GarmentError(f"cannot parse garment mesh {path}: {error}") from error

@@ -251,8 +251,22 @@ def write(tmp_path, name, text):
         (QUAD + "v 1 0 1\nv 1 0 -1\nf 2 1 5\nf 1 2 6\n", "non-manifold"),
         (QUAD.replace("f 1 3 4", "f 1 3 3"), "degenerate"),
         ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "degenerate"),
+        (QUAD.replace("v 1 1 0", "v 1 one 0"), "malformed"),
+        (QUAD.replace("v 1 1 0", "v 1 1"), "3 coordinates"),
+        (QUAD.replace("f 1 3 4", "f 1 3 9"), "cannot parse|index"),
     ],
-    ids=["empty-file", "no-faces", "nan-vertex", "two-pieces", "non-manifold", "repeated", "flat"],
+    ids=[
+        "empty-file",
+        "no-faces",
+        "nan-vertex",
+        "two-pieces",
+        "non-manifold",
+        "repeated",
+        "flat",
+        "not-a-number",
+        "two-coordinates",
+        "bad-index",
+    ],  # fmt: skip
 )
 def test_broken_obj_is_rejected_with_a_clear_error(tmp_path, text, message):
     path = write(tmp_path, "broken.obj", text)
