@@ -6,10 +6,12 @@ whose nearest sensor centre is i, divided by F_max. The sensor radius plays no p
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 
+@numba.njit(cache=True)
 def bin_contact_forces(
     vertex_positions: np.ndarray, contact_forces: np.ndarray, sensor_positions: np.ndarray
 ) -> np.ndarray:
@@ -24,16 +26,23 @@ def bin_contact_forces(
         non-zero force are searched; a vertex equidistant to two sensors goes to the
         lower index.
     """
-    num_sensors = len(sensor_positions)
-    loaded = np.flatnonzero(np.any(contact_forces != 0.0, axis=1))
-    binned = np.zeros((num_sensors, 3))
-    if loaded.size == 0:
-        return binned
-    offsets = vertex_positions[loaded, None, :] - sensor_positions[None, :, :]
-    nearest = np.argmin(np.einsum("vsk,vsk->vs", offsets, offsets), axis=1)
-    forces = contact_forces[loaded]
-    for k in range(3):
-        binned[:, k] = np.bincount(nearest, weights=forces[:, k], minlength=num_sensors)
+    binned = np.zeros((sensor_positions.shape[0], 3))
+    # Scalar arithmetic: row slices would allocate inside the loop.
+    for j in range(vertex_positions.shape[0]):
+        fx, fy, fz = contact_forces[j, 0], contact_forces[j, 1], contact_forces[j, 2]
+        if fx == 0.0 and fy == 0.0 and fz == 0.0:
+            continue
+        nearest, nearest_distance = 0, np.inf
+        for i in range(sensor_positions.shape[0]):
+            dx = vertex_positions[j, 0] - sensor_positions[i, 0]
+            dy = vertex_positions[j, 1] - sensor_positions[i, 1]
+            dz = vertex_positions[j, 2] - sensor_positions[i, 2]
+            distance = dx * dx + dy * dy + dz * dz
+            if distance < nearest_distance:
+                nearest, nearest_distance = i, distance
+        binned[nearest, 0] += fx
+        binned[nearest, 1] += fy
+        binned[nearest, 2] += fz
     return binned
 
 
@@ -82,8 +91,13 @@ class ContactForceBinner(LeafSystem):
 
     def _calc_haptic_forces(self, context, output):
         binned = bin_contact_forces(
-            self._vertex_positions_port.Eval(context).reshape(-1, 3),
-            self._contact_forces_port.Eval(context).reshape(-1, 3),
-            self._sensor_positions_port.Eval(context).reshape(-1, 3),
+            *(
+                np.ascontiguousarray(port.Eval(context), dtype=np.float64).reshape(-1, 3)
+                for port in (
+                    self._vertex_positions_port,
+                    self._contact_forces_port,
+                    self._sensor_positions_port,
+                )
+            )
         )
         output.SetFromVector(binned.ravel() / self._max_force)
