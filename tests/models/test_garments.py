@@ -79,6 +79,18 @@ def test_generated_garment_is_clean_cloth(garments, name):
     dut.validate()
 
 
+@pytest.mark.parametrize("name", ["tube", "tshirt", "jacket"])
+def test_generated_garment_normals_point_outwards(garments, name):
+    dut = garments[name]
+    mesh = trimesh.Trimesh(dut.vertices, dut.faces, process=False)
+    centres, normals = mesh.triangles_center, mesh.face_normals
+    axis = 0 if name == "tube" else 2  # the tube's axis is x; a body's is z
+    outwards = centres.copy()
+    outwards[:, axis] = 0.0
+    body = slice(None) if name == "tube" else np.abs(centres[:, 0]) < 0.15
+    assert np.mean(np.einsum("ij,ij->i", outwards[body], normals[body]) > 0) > 0.99
+
+
 @pytest.mark.parametrize("name", sorted(GENERATORS))
 def test_generated_garment_does_not_touch_itself(garments, name):
     # Vertices far apart along the cloth must not be close in space: no self-intersection or
