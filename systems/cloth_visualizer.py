@@ -24,7 +24,8 @@ be called exactly once per recording (MeshcatVisualizer's call is the one).
 
 The written HTML is Meshcat's `StaticHtml()` (three.js, meshcat.js and every message
 inlined as data URLs; it opens offline) plus a small script: opened as `replay.html#t=7.5`
-it pauses the replay at 7.5 s of recorded (simulation) time, e.g. for a screenshot.
+it pauses the replay at 7.5 s of recorded (simulation) time, e.g. for a screenshot, and
+`replay.html#t=7.5&camera=1.5,-1.5,1.8&target=0,0,1` also places the camera [m, world].
 """
 
 from __future__ import annotations
@@ -38,17 +39,23 @@ from pydrake.geometry import Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-# Pauses the replay at `#t=SECONDS` once meshcat.js has loaded the recorded animation; the
-# messages of StaticHtml() arrive as asynchronous fetches, hence the polling.
+# Opened as `replay.html#t=SECONDS`, pauses the replay at that recorded time once meshcat.js
+# has loaded the animation (StaticHtml()'s messages arrive as asynchronous fetches, hence the
+# polling); `&camera=x,y,z&target=x,y,z` [m, world, z up] also places the camera. Meshcat's
+# camera lives in three.js's y-up frame: world (x, y, z) is (x, z, -y) there.
 _SEEK_SCRIPT = """
 <script>
-  // clothnav: open as replay.html#t=SECONDS to pause the replay at that recorded time.
+  // clothnav: open as replay.html#t=SECONDS[&camera=x,y,z&target=x,y,z] to pause there.
   (function () {
-    const match = /(?:^#|&)t=([0-9]*\\.?[0-9]+)/.exec(window.location.hash);
-    if (!match) {
+    const options = new URLSearchParams(window.location.hash.slice(1));
+    if (!options.has("t")) {
       return;
     }
-    const seconds = parseFloat(match[1]);
+    const seconds = parseFloat(options.get("t"));
+    const yUp = (name) => {
+      const p = options.get(name).split(",").map(parseFloat);
+      return [p[0], p[2], -p[1]];
+    };
     const poll = setInterval(function () {
       const animator = viewer.animator;
       if (animator.actions.length === 0) {
@@ -58,6 +65,11 @@ _SEEK_SCRIPT = """
       animator.pause();
       animator.seek(seconds);
       animator.display_progress(seconds);
+      if (options.has("camera") && options.has("target")) {
+        viewer.set_property(["Cameras", "default", "rotated", "<object>"], "position",
+                            yUp("camera"));
+        viewer.set_camera_target(yUp("target"));
+      }
     }, 50);
   })();
 </script>
