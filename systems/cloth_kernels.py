@@ -26,14 +26,17 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
    pose at the start and at the end of the step (so it moves a small fraction of its radius
    per substep and cannot tunnel), then Coulomb friction at position level: the tangential
    displacement relative to the capsule surface is removed if it is below
-   `friction * penetration` (static), else shortened by that amount (kinetic);
+   `friction * penetration` (static), else shortened by that amount (kinetic). Overlap
+   that already existed at the substep's start (a limb placed into the cloth) is removed
+   without velocity, so it does not fling the cloth;
 8. `v = (x - x_before_substep) / h`.
 
 Contact forces: a capsule correction `dx` [m] of particle `i` in a substep changes its
 velocity by `dx / h`, an impulse `m_i dx / h` [N s]. The contact force [N] reported for the
-step is the sum of those impulses over the substeps (normal and friction parts) divided by
-`dt`: the mean force the limb exerts on the particle during the step. A particle resting on
-a static capsule under gravity thus reports `m_i g`.
+step is the sum of those impulses over the substeps (normal and friction parts, not the
+velocity-free removal of pre-existing overlap) divided by `dt`: the mean force the limb
+exerts on the particle during the step. A particle resting on a static capsule under
+gravity thus reports `m_i g`.
 
 Arrays: positions/velocities `(N, 3)` float64 [m], [m/s]; capsules `(K, 7)` rows
 `[a (3), b (3), radius]` [m] in the world frame; index arrays int64.
@@ -492,7 +495,8 @@ def _collide_capsules(
     impulses,
 ):
     """Push free particles out of the capsules with friction; add m * correction to
-    impulses (N, 3)."""
+    impulses (N, 3), leaving out (and from the velocity) the overlap already present at
+    the substep's start."""
     num_caps = caps_now.shape[0]
     for k in range(num_caps):
         ax, ay, az = caps_now[k, 0], caps_now[k, 1], caps_now[k, 2]
@@ -502,6 +506,9 @@ def _collide_capsules(
         inverse_length2 = 1.0 / length2 if length2 > 1e-24 else 0.0
         bx, by, bz = caps_before[k, 0], caps_before[k, 1], caps_before[k, 2]
         tx_, ty_, tz_ = caps_before[k, 3] - bx, caps_before[k, 4] - by, caps_before[k, 5] - bz
+        before2 = tx_ * tx_ + ty_ * ty_ + tz_ * tz_
+        inverse_before2 = 1.0 / before2 if before2 > 1e-24 else 0.0
+        reach_before = caps_before[k, 6] + thickness
         # Particles outside the capsule's bounding box cannot touch it.
         lox = min(ax, ax + sx) - reach
         hix = max(ax, ax + sx) + reach
@@ -527,6 +534,18 @@ def _collide_capsules(
             else:
                 nx, ny, nz = _axis_normal(sx, sy, sz)
             penetration = reach - dist
+            # Overlap that already existed at the substep's start (a capsule placed into the
+            # cloth) is removed without giving the particle velocity or contact force.
+            qx = substep_start[i, 0] - bx
+            qy = substep_start[i, 1] - by
+            qz = substep_start[i, 2] - bz
+            u0 = min(max((qx * tx_ + qy * ty_ + qz * tz_) * inverse_before2, 0.0), 1.0)
+            qx, qy, qz = qx - u0 * tx_, qy - u0 * ty_, qz - u0 * tz_
+            overlap = reach_before - np.sqrt(qx * qx + qy * qy + qz * qz)
+            carried = min(max(overlap, 0.0), penetration)
+            substep_start[i, 0] += carried * nx
+            substep_start[i, 1] += carried * ny
+            substep_start[i, 2] += carried * nz
             x += penetration * nx
             y += penetration * ny
             z += penetration * nz
@@ -540,14 +559,14 @@ def _collide_capsules(
                 ry -= normal_part * ny
                 rz -= normal_part * nz
                 slip = np.sqrt(rx * rx + ry * ry + rz * rz)
-                limit = friction * penetration
+                limit = friction * (penetration - carried)
                 scale = 1.0 if slip <= limit else limit / slip
                 x -= scale * rx
                 y -= scale * ry
                 z -= scale * rz
-            impulses[i, 0] += mass[i] * (x - positions[i, 0])
-            impulses[i, 1] += mass[i] * (y - positions[i, 1])
-            impulses[i, 2] += mass[i] * (z - positions[i, 2])
+            impulses[i, 0] += mass[i] * (x - positions[i, 0] - carried * nx)
+            impulses[i, 1] += mass[i] * (y - positions[i, 1] - carried * ny)
+            impulses[i, 2] += mass[i] * (z - positions[i, 2] - carried * nz)
             positions[i, 0] = x
             positions[i, 1] = y
             positions[i, 2] = z

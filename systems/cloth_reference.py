@@ -105,19 +105,31 @@ def _collide_capsules(
         normal[~on_axis] /= dist[~on_axis, None]
         normal[on_axis] = _axis_normal(segment)
         penetration = reach - dist
+        b = caps_before[k, 0:3]
+        before_segment = caps_before[k, 3:6] - b
+        before2 = before_segment @ before_segment
+        start = substep_start[index] - b
+        u0 = np.zeros(index.shape[0])
+        if before2 > 1e-24:
+            u0 = np.clip(start @ before_segment / before2, 0.0, 1.0)
+        start -= u0[:, None] * before_segment
+        overlap = caps_before[k, 6] + thickness - np.sqrt(np.einsum("ij,ij->i", start, start))
+        carried = np.minimum(np.maximum(overlap, 0.0), penetration)
+        substep_start[index] += carried[:, None] * normal
         moved = positions[index] + penetration[:, None] * normal
         if friction > 0.0:
-            b = caps_before[k, 0:3]
-            surface = a + u[:, None] * segment - (b + u[:, None] * (caps_before[k, 3:6] - b))
+            surface = a + u[:, None] * segment - (b + u[:, None] * before_segment)
             slip = moved - substep_start[index] - surface
             slip -= np.einsum("ij,ij->i", slip, normal)[:, None] * normal
             slip_length = np.sqrt(np.einsum("ij,ij->i", slip, slip))
-            limit = friction * penetration
+            limit = friction * (penetration - carried)
             scale = np.ones_like(slip_length)
             kinetic = slip_length > limit
             scale[kinetic] = limit[kinetic] / slip_length[kinetic]
             moved -= scale[:, None] * slip
-        impulses[index] += mass[index, None] * (moved - positions[index])
+        impulses[index] += mass[index, None] * (
+            moved - positions[index] - carried[:, None] * normal
+        )
         positions[index] = moved
 
 
