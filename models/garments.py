@@ -1075,6 +1075,11 @@ def load_garment_description(yaml_path) -> Garment:
         description = yaml_load_typed(schema=GarmentDescription, filename=str(yaml_path))
     except (RuntimeError, ValueError, TypeError) as error:
         raise GarmentError(f"garment description {yaml_path}: {error}") from error
+    except AssertionError as error:  # pydrake's yaml asserts where it expected a mapping
+        raise GarmentError(
+            f"garment description {yaml_path}: expected a mapping (key: value) but found "
+            f"{error}; see GarmentDescription for the layout"
+        ) from error
     if not description.mesh:
         raise GarmentError(f"garment description {yaml_path}: 'mesh' (an OBJ path) is required")
     if len(description.pose.translation) != 3 or len(description.pose.rpy_deg) != 3:

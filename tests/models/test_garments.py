@@ -397,6 +397,8 @@ def test_shipped_description_of_the_real_tshirt(shared_garments):
         ("mesh: tube.obj\nroute: [0, 7]\n", "names '7'"),
         ("mesh: tube.obj\npinned: [collar]\n", "names 'collar'"),
         ("mesh: tube.obj\nscle: 2\n", "scle"),
+        ("mesh: tube.obj\npose: 3\n", "expected a mapping"),
+        ("- mesh: tube.obj\n", "root"),
         ("mesh: tube.obj\nscale: -1\n", "positive"),
         (
             "mesh: tube.obj\npin_sets: {none: {box_min: [5, 5, 5], box_max: [6, 6, 6]}}\n",
@@ -409,6 +411,8 @@ def test_shipped_description_of_the_real_tshirt(shared_garments):
         "unknown-loop",
         "unknown-pin",
         "unknown-key",
+        "pose-not-a-mapping",
+        "root-not-a-mapping",
         "bad-scale",
         "empty-set",
     ],
