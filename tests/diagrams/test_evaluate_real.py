@@ -1,0 +1,17 @@
+"""The batch machinery around one real (shortened) tube trial."""
+
+from diagrams.batch import make_specs, run_batch
+
+# A shortened trial: the protocol's phases, each cut down.
+SHORT_TRIAL = "timing: {settle: 0.5, interpolation: 0.25, control: 1.0}"
+
+
+def test_a_real_tube_trial_records_its_friction_and_initial_condition(tmp_path):
+    specs = make_specs(["tube"], ["haptic"], 1, seed=0, frictions=[0.5], scenario_text=SHORT_TRIAL)
+    (record,) = run_batch(specs, tmp_path, workers=1, progress=False)
+    assert record["error"] is None and record["failure"] != "error"
+    assert record["friction"] == 0.5
+    assert record["seed"] == specs[0].seed
+    assert len(record["initial_condition"]["garment_rotation"]) == 3
+    assert 0.75 < record["sim_seconds"] <= 1.75 + 0.02
+    assert (record["failure"] is None) == record["success"]
