@@ -718,7 +718,6 @@ def _boundary_ring_through(builder: _MeshBuilder, marker: int) -> np.ndarray:
 
 
 def _make_top(
-    name: str,
     shape: _TorsoShape,
     resolution: float,
     sleeve_length: float,
@@ -726,7 +725,11 @@ def _make_top(
     sleeve_angle_deg: float,
     opening_names: tuple[str, str],
 ) -> tuple[_MeshBuilder, _Torso, dict[str, np.ndarray], dict[str, int]]:
-    """Torso plus two sleeves; returns the builder, torso, seam rings and sleeve-end markers."""
+    """Torso plus two sleeves; returns the builder, torso, seam rings and sleeve-end markers.
+
+    Sleeves of `sleeve_length` [m] point outwards, `sleeve_angle_deg` below horizontal, and
+    end in a circle of `sleeve_end_radius` [m]; `opening_names` name the (left, right) ends.
+    """
     edge = 1.0 / resolution
     builder = _MeshBuilder()
     torso = _build_torso(builder, shape, edge)
@@ -776,9 +779,13 @@ def make_tshirt(resolution: float = 50.0) -> Garment:
         neck_back=(0.06, 0.02),
     )
     builder, torso, seams, ends = _make_top(
-        "tshirt", shape, resolution, 0.20, 0.07, 30.0,
-        ("left_sleeve_opening", "right_sleeve_opening"),
-    )  # fmt: skip
+        shape,
+        resolution,
+        sleeve_length=0.20,
+        sleeve_end_radius=0.07,
+        sleeve_angle_deg=30.0,
+        opening_names=("left_sleeve_opening", "right_sleeve_opening"),
+    )
     return _garment_from_builder(
         "tshirt",
         builder,
@@ -814,7 +821,12 @@ def make_jacket(resolution: float = 40.0) -> Garment:
         front_gap=0.14,
     )
     builder, torso, seams, ends = _make_top(
-        "jacket", shape, resolution, 0.62, 0.065, 45.0, ("left_cuff", "right_cuff")
+        shape,
+        resolution,
+        sleeve_length=0.62,
+        sleeve_end_radius=0.065,
+        sleeve_angle_deg=45.0,
+        opening_names=("left_cuff", "right_cuff"),
     )
     return _garment_from_builder(
         "jacket",
