@@ -12,8 +12,10 @@ cloth tube uses fixed control points instead (a straight path).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 
 def loop_centroid(vertex_positions: np.ndarray, loop: np.ndarray) -> np.ndarray:
@@ -26,7 +28,9 @@ def fit_loop_plane(points: np.ndarray, direction: np.ndarray) -> tuple[np.ndarra
     (n >= 3, 3) [m], the normal oriented to have a non-negative component along
     `direction` (3,)."""
     centroid = points.mean(axis=0)
-    normal = np.linalg.svd(points - centroid)[2][-1]
+    offsets = points - centroid
+    # The normal is the scatter matrix's eigenvector of the smallest eigenvalue.
+    normal = np.linalg.eigh(offsets.T @ offsets)[1][:, 0]
     if normal @ direction < 0:
         normal = -normal
     return centroid, normal
@@ -51,25 +55,37 @@ def guide_control_points(
     return np.array(points)
 
 
+@numba.njit(cache=True)
 def catmull_rom(points: np.ndarray, samples_per_segment: int) -> np.ndarray:
     """Samples (samples_per_segment * (P - 1) + 1, 3) [m] of the centripetal Catmull-Rom
     spline through `points` (P >= 2, 3) [m], ends extended by reflection."""
-    padded = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
-    chords = np.linalg.norm(np.diff(padded, axis=0), axis=1)
-    # A zero chord (coincident points) would make the knot spacing singular.
-    knots = np.concatenate([[0.0], np.cumsum(np.maximum(chords, 1e-9) ** 0.5)])
-    # Barry-Goldman pyramid for all segments at once: axis 0 segment, 1 sample, 2 xyz.
-    p0, p1, p2, p3 = (padded[k : k + len(points) - 1, None, :] for k in range(4))
-    t0, t1, t2, t3 = (knots[k : k + len(points) - 1, None, None] for k in range(4))
-    fractions = np.linspace(0.0, 1.0, samples_per_segment, endpoint=False)[None, :, None]
-    t = t1 + fractions * (t2 - t1)
-    a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0)
-    a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1)
-    a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2)
-    b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0)
-    b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1)
-    samples = ((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1)
-    return np.vstack([samples.reshape(-1, 3), points[-1:]])
+    num_points = points.shape[0]
+    padded = np.empty((num_points + 2, 3))
+    padded[0] = 2 * points[0] - points[1]
+    padded[1:-1] = points
+    padded[-1] = 2 * points[-1] - points[-2]
+    knots = np.zeros(num_points + 2)
+    for k in range(1, num_points + 2):
+        chord = np.sqrt(np.sum((padded[k] - padded[k - 1]) ** 2))
+        # A zero chord (coincident points) would make the knot spacing singular.
+        knots[k] = knots[k - 1] + max(chord, 1e-9) ** 0.5
+    samples = np.empty(((num_points - 1) * samples_per_segment + 1, 3))
+    for i in range(num_points - 1):
+        t0, t1, t2, t3 = knots[i], knots[i + 1], knots[i + 2], knots[i + 3]
+        for n in range(samples_per_segment):
+            t = t1 + (t2 - t1) * n / samples_per_segment
+            for k in range(3):  # the Barry-Goldman pyramid, one coordinate at a time
+                p0, p1, p2, p3 = padded[i, k], padded[i + 1, k], padded[i + 2, k], padded[i + 3, k]
+                a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0)
+                a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1)
+                a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2)
+                b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0)
+                b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1)
+                samples[i * samples_per_segment + n, k] = ((t2 - t) * b1 + (t - t1) * b2) / (
+                    t2 - t1
+                )
+    samples[-1] = points[-1]
+    return samples
 
 
 def arc_lengths(curve: np.ndarray) -> np.ndarray:
@@ -160,6 +176,19 @@ class GuidePath(LeafSystem):
             name="sensor_positions", size=3 * num_sensors
         )
         self._state_index = self.DeclareDiscreteState(5)
+        # The update and the target both need the spline of the same inputs and state.
+        self._curve_cache = self.DeclareCacheEntry(
+            description="guide spline samples and arc lengths",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make((np.zeros((2, 3)), np.zeros(2))).Clone,
+                calc=self._calc_curve,
+            ),
+            prerequisites_of_calc={
+                self._vertex_positions_port.ticket(),
+                self._sensor_positions_port.ticket(),
+                self.xd_ticket(),
+            },
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self._time_step, offset_sec=0.0, update=self._update
         )
@@ -185,15 +214,17 @@ class GuidePath(LeafSystem):
     def _hand(self, context) -> np.ndarray:
         return self._sensor_positions_port.Eval(context)[:3]
 
-    def _curve(self, context, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Dense samples (M', 3) [m] of the current spline and their arc lengths."""
+    def _calc_curve(self, context, value):
+        """Dense samples (M', 3) [m] of the current spline and their arc lengths (M',)."""
         if self._fixed_points is not None:
             points = self._fixed_points
         else:
+            state = context.get_discrete_state(self._state_index).value()
             vertices = self._vertex_positions_port.Eval(context).reshape(-1, 3)
+            start = self._start(context, state)
             points = guide_control_points(start, vertices, self._route_loops, self._exit_offset)
-        curve = catmull_rom(points, samples_per_segment=16)
-        return curve, arc_lengths(curve)
+        curve = catmull_rom(np.ascontiguousarray(points, dtype=np.float64), 16)
+        value.set_value((curve, arc_lengths(curve)))
 
     def _start(self, context, state: np.ndarray) -> np.ndarray:
         return state[2:5] if state[1] else self._hand(context)
@@ -204,9 +235,11 @@ class GuidePath(LeafSystem):
         if context.get_time() < self._control_start_time - 0.5 * self._time_step:
             return
         hand = self._hand(context)
+        # Before the first control update the spline already starts at the hand, as it
+        # will once the start is frozen; so the cached spline holds for this update too.
+        curve, lengths = self._curve_cache.Eval(context)
         if not state[1]:
             state[:] = [0.0, 1.0, *hand]
-        curve, lengths = self._curve(context, state[2:5])
         progress_point = point_at_arc_length(curve, lengths, state[0])
         if np.linalg.norm(hand - progress_point) < self._advance_radius:
             state[0] = min(state[0] + self._advance_step, lengths[-1])
@@ -214,12 +247,11 @@ class GuidePath(LeafSystem):
 
     def _calc_leading_target(self, context, output):
         state = context.get_discrete_state(self._state_index).value()
-        curve, lengths = self._curve(context, self._start(context, state))
+        curve, lengths = self._curve_cache.Eval(context)
         output.SetFromVector(point_at_arc_length(curve, lengths, state[0] + self._lookahead))
 
     def _calc_guide_curve(self, context, output):
-        state = context.get_discrete_state(self._state_index).value()
-        curve, lengths = self._curve(context, self._start(context, state))
+        curve, lengths = self._curve_cache.Eval(context)
         even = np.linspace(0.0, lengths[-1], self._num_curve_samples)
         samples = np.column_stack([np.interp(even, lengths, curve[:, k]) for k in range(3)])
         output.SetFromVector(samples.ravel())

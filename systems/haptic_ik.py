@@ -181,20 +181,21 @@ class HapticIK(LeafSystem):
         """Joint positions that bring the sensors toward `targets` (S, 3) [m] from `q`:
         `iterations` Gauss-Newton steps of Eq. 4, each a box-constrained QP."""
         q = np.asarray(q, dtype=float).copy()
-        nq = len(q)
         for _ in range(self._iterations):
-            positions, jacobian = self.sensor_positions_and_jacobian(q)
-            residual = (targets - positions).ravel()
-            weighted = jacobian * self._row_weights[:, None]
-            hessian = jacobian.T @ weighted + self._damping * np.eye(nq)
-            gradient = weighted.T @ residual
-            self._cost.evaluator().UpdateCoefficients(2.0 * hessian, -2.0 * gradient)
-            self._bounds.evaluator().set_bounds(self._lower - q, self._upper - q)
-            result = self._solver.Solve(self._program, None, self._solver_options)
-            if not result.is_success():
-                raise RuntimeError(f"the IK QP failed: {result.get_solution_result()}")
-            q = np.clip(q + result.GetSolution(self._dq), self._lower, self._upper)
+            q = self._gauss_newton_step(q, *self.sensor_positions_and_jacobian(q), targets)
         return q
+
+    def _gauss_newton_step(self, q, positions, jacobian, targets) -> np.ndarray:
+        residual = (targets - positions).ravel()
+        weighted = jacobian * self._row_weights[:, None]
+        hessian = jacobian.T @ weighted + self._damping * np.eye(len(q))
+        gradient = weighted.T @ residual
+        self._cost.evaluator().UpdateCoefficients(2.0 * hessian, -2.0 * gradient)
+        self._bounds.evaluator().set_bounds(self._lower - q, self._upper - q)
+        result = self._solver.Solve(self._program, None, self._solver_options)
+        if not result.is_success():
+            raise RuntimeError(f"the IK QP failed: {result.get_solution_result()}")
+        return np.clip(q + result.GetSolution(self._dq), self._lower, self._upper)
 
     def _update(self, context, discrete_state):
         time = context.get_time()
@@ -204,5 +205,9 @@ class HapticIK(LeafSystem):
             return
         q = context.get_discrete_state_vector().value()
         velocities = self._sensor_velocities_port.Eval(context).reshape(-1, 3)
-        positions, _ = self.sensor_positions_and_jacobian(q)
-        discrete_state.set_value(self.solve(q, positions + self._time_step * velocities))
+        positions, jacobian = self.sensor_positions_and_jacobian(q)
+        targets = positions + self._time_step * velocities
+        q = self._gauss_newton_step(q, positions, jacobian, targets)
+        for _ in range(self._iterations - 1):
+            q = self._gauss_newton_step(q, *self.sensor_positions_and_jacobian(q), targets)
+        discrete_state.set_value(q)
