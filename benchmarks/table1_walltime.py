@@ -3,8 +3,10 @@
 Runs the same sample (by default one trial of every task x controller cell of Table I,
 so the sample has the table's mix of tasks) through the batch machinery with 1 worker
 and then with 2 workers, in the same run, and prints one JSON line: trials per hour of
-each, their ratio, and the full table's wall time extrapolated from each rate. Worker
-start-up (spawn, imports) is inside the measured wall times, as it is in a real batch.
+each (from the batch wall time, and steady: start-up amortized), their ratio, and the
+full table's wall time extrapolated from each steady rate. The ratio is measured in one
+run, so it stays meaningful when other processes load the machine; the absolute times
+do not (the load average is printed beside them).
 
     python benchmarks/table1_walltime.py [--trials-per-cell 1] [--seed 0]
 """
@@ -21,28 +23,30 @@ from pathlib import Path
 
 from diagrams.batch import make_specs, run_batch
 from diagrams.evaluate import TABLE1_TASKS, TABLE1_TRIALS
+from diagrams.scenarios import CONTROLLERS, known_tasks
 
-CONTROLLERS = ("haptic", "linear", "penalty")
 TABLE1_SIZE = len(TABLE1_TASKS) * len(CONTROLLERS) * TABLE1_TRIALS
 TARGET_MINUTES = 45.0
 
 
 def measure(specs, workers: int, out_dir: Path, trial_timeout: float) -> tuple[dict, list[dict]]:
-    """Wall time [s] and trials per hour of the batch with `workers` processes."""
+    """Rates of the batch with `workers` processes: `trials_per_hour` from the batch's wall
+    time (start-up included), `steady_trials_per_hour` = workers / mean trial wall time
+    (start-up amortized, as over the 600 trials per worker of the full table)."""
     start = time.perf_counter()
     records = run_batch(
         specs, out_dir, workers=workers, trial_timeout=trial_timeout, progress=False
     )
     wall = time.perf_counter() - start
-    rate = len(specs) / wall * 3600.0
+    trial_wall = sum(record["wall_seconds"] for record in records) / len(records)
+    steady_rate = workers * 3600.0 / trial_wall
     return {
         "workers": workers,
         "wall_seconds": round(wall, 2),
-        "trials_per_hour": round(rate, 1),
-        "table1_minutes": round(TABLE1_SIZE / rate * 60.0, 1),
-        "trial_wall_seconds_mean": round(
-            sum(record["wall_seconds"] for record in records) / len(records), 2
-        ),
+        "trials_per_hour": round(len(specs) / wall * 3600.0, 1),
+        "trial_wall_seconds_mean": round(trial_wall, 2),
+        "steady_trials_per_hour": round(steady_rate, 1),
+        "table1_minutes": round(TABLE1_SIZE / steady_rate * 60.0, 1),
     }, records
 
 
@@ -54,6 +58,9 @@ def main() -> int:
     parser.add_argument("--trial-timeout", type=float, default=300.0)
     args = parser.parse_args()
     tasks = [task for task in args.tasks.split(",") if task]
+    unknown = [task for task in tasks if task not in known_tasks()]
+    if unknown:
+        parser.error(f"unknown tasks {unknown}; known: {', '.join(known_tasks())}")
     specs = make_specs(tasks, CONTROLLERS, args.trials_per_cell, args.seed)
     with tempfile.TemporaryDirectory() as scratch:
         one, one_records = measure(specs, 1, Path(scratch) / "one", args.trial_timeout)
@@ -70,7 +77,9 @@ def main() -> int:
                 "controllers": list(CONTROLLERS),
                 "one_worker": one,
                 "two_workers": two,
-                "speedup_two_over_one": round(two["trials_per_hour"] / one["trials_per_hour"], 3),
+                "speedup_two_over_one": round(
+                    two["steady_trials_per_hour"] / one["steady_trials_per_hour"], 3
+                ),
                 "table1_trials": TABLE1_SIZE,
                 "table1_minutes_two_workers": two["table1_minutes"],
                 "target_minutes": TARGET_MINUTES,
