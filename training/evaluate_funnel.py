@@ -8,7 +8,8 @@ curriculum, and the termination rules of the proposed method (a penetration deep
 ``0.5 r`` ends the episode as a failure, for every policy). The haptics-blind reference moves
 straight to the target at the policy's speed bound on the same episodes. Starts "behind the
 wall" are those whose straight path to the target goes deep into the wall; they are reported
-apart.
+apart. ``--time-step 0.01`` evaluates at a finer control step (the dressing frame) for the
+same duration in seconds.
 """
 
 from __future__ import annotations
@@ -26,12 +27,12 @@ from models.policy import PolicyFormatError, SpherePolicy
 from training.funnel_env import (
     FunnelGeometry,
     FunnelTask,
-    _penetration,
     geometry_rows,
     observe,
     sample_starts,
     step_spheres,
     straight_path_blocked,
+    wall_penetration,
 )
 
 Controller = Callable[[np.ndarray], np.ndarray]
@@ -44,13 +45,24 @@ class Rollouts:
     reached: np.ndarray  # (n,) bool
     deep: np.ndarray  # (n,) bool
     steps: np.ndarray  # (n,) steps taken
+    peak_force: np.ndarray  # (n,) largest normalized force d / r met [-]
     mean_speed: float  # [m/s], over all steps of all episodes
 
 
-def evaluation_task(policy: SpherePolicy) -> FunnelTask:
-    """The policy's own task, under the proposed method's rules (deep penetration fails)."""
+def evaluation_task(policy: SpherePolicy, time_step: float | None = None) -> FunnelTask:
+    """The policy's own task, under the proposed method's rules (deep penetration fails).
+
+    A ``time_step`` [s] other than the training one keeps the episode's duration in seconds:
+    it checks that the policy works as a velocity field at, e.g., the dressing control step.
+    """
+    task = FunnelTask(**policy.metadata["task"])
+    time_step = task.time_step if time_step is None else time_step
+    if time_step <= 0:
+        raise ValueError(f"time step must be positive, got {time_step}")
     return dataclasses.replace(
-        FunnelTask(**policy.metadata["task"]),
+        task,
+        time_step=time_step,
+        max_episode_steps=round(task.max_episode_steps * task.time_step / time_step),
         force_penalty_weight=0.0,
         terminate_on_deep_penetration=True,
     )
@@ -66,12 +78,13 @@ def run_episodes(
     """Rolls out ``controller`` (observations (k, 6) -> velocities (k, 3)) from each start."""
     n = len(positions)
     positions = positions.copy()
-    depth, normal = _penetration(positions, axes, geometry, task)
+    depth, normal = wall_penetration(positions, axes, geometry, task)
     observations = observe(positions, depth, normal, task)
     active = np.ones(n, dtype=bool)
     reached = np.zeros(n, dtype=bool)
     deep = np.zeros(n, dtype=bool)
     steps = np.zeros(n, dtype=np.int64)
+    peak_force = np.linalg.norm(observations[:, 3:], axis=1)
     speed_sum, speed_count = 0.0, 0
     for _ in range(task.max_episode_steps):
         indices = np.flatnonzero(active)
@@ -88,8 +101,11 @@ def run_episodes(
         steps[indices] += 1
         reached[indices] = result.reached
         deep[indices] = result.deep
+        force = np.linalg.norm(result.observations[:, 3:], axis=1)
+        peak_force[indices] = np.maximum(peak_force[indices], force)
         active[indices] = ~result.terminated
-    return Rollouts(reached, deep, steps, speed_sum / max(speed_count, 1) / task.time_step)
+    mean_speed = speed_sum / max(speed_count, 1) / task.time_step
+    return Rollouts(reached, deep, steps, peak_force, mean_speed)
 
 
 def blind_controller(task: FunnelTask) -> Controller:
@@ -115,17 +131,20 @@ def _rates(rollouts: Rollouts, behind: np.ndarray, task: FunnelTask) -> dict:
         "mean_steps_to_target": mean_steps,
         "mean_time_to_target": None if mean_steps is None else mean_steps * task.time_step,
         "mean_speed": rollouts.mean_speed,
+        "mean_peak_force": float(rollouts.peak_force.mean()),
         "behind_wall_success_rate": float(rollouts.reached[behind].mean())
         if behind.any()
         else None,
     }
 
 
-def evaluate_policy(policy: SpherePolicy, episodes: int, seed: int) -> dict:
+def evaluate_policy(
+    policy: SpherePolicy, episodes: int, seed: int, time_step: float | None = None
+) -> dict:
     """The funnel scores of ``policy`` and of the blind reference on the same episodes."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
-    task = evaluation_task(policy)
+    task = evaluation_task(policy, time_step)
     wide = FunnelGeometry(**policy.metadata["funnel"]["curriculum"]["wide"])
     geometry = geometry_rows(wide, episodes)
     positions, axes = sample_starts(np.random.default_rng(seed), episodes, geometry, task)
@@ -136,6 +155,7 @@ def evaluate_policy(policy: SpherePolicy, episodes: int, seed: int) -> dict:
         "policy": policy.metadata.get("name"),
         "episodes": episodes,
         "seed": seed,
+        "time_step": task.time_step,
         "funnel": dataclasses.asdict(wide),
         **_rates(learned, behind, task),
         "behind_wall_share": float(behind.mean()),
@@ -148,11 +168,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--policy", type=Path, required=True, help="policy directory")
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument(
+        "--time-step",
+        type=float,
+        default=None,
+        help="control step [s] (default: the policy's training step), e.g. 0.01",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON line")
     args = parser.parse_args(argv)
     try:
         policy = SpherePolicy.load(args.policy)
-        result = evaluate_policy(policy, args.episodes, args.seed)
+        result = evaluate_policy(policy, args.episodes, args.seed, args.time_step)
     except (PolicyFormatError, ValueError) as error:
         parser.error(str(error))
     if args.json:

@@ -87,22 +87,24 @@ class FunnelTask:
     terminate_on_deep_penetration: bool = True
 
     def __post_init__(self) -> None:
-        if (
-            self.action_bound * self.time_step
-            >= self.deep_penetration_ratio * self.sphere_radius * 2
-        ):
+        if self.step_length >= self.deep_penetration_ratio * self.sphere_radius * 2:
             # A step as long as the deep band around the thin wall could jump through it unseen.
             raise ValueError(
-                f"step length {self.action_bound * self.time_step} m must be shorter than the "
+                f"step length {self.step_length} m must be shorter than the "
                 f"deep-penetration band {self.deep_penetration_ratio * self.sphere_radius * 2} m"
             )
 
     @property
+    def step_length(self) -> float:
+        """The longest step [m]."""
+        return self.action_bound * self.time_step
+
+    @property
     def step_cost_scale(self) -> float:
-        return self.action_bound * self.time_step / self.reference_step_length
+        return self.step_length / self.reference_step_length
 
 
-PENALTY_TASK = FunnelTask(force_penalty_weight=10.0, terminate_on_deep_penetration=False)
+PENALTY_TASK = FunnelTask(force_penalty_weight=50.0, terminate_on_deep_penetration=False)
 
 
 def funnel_penetration(
@@ -151,8 +153,10 @@ def funnel_penetration(
     return depth, normal
 
 
-def _penetration(positions: np.ndarray, axes: np.ndarray, geometry: np.ndarray, task: FunnelTask):
-    """:func:`funnel_penetration` with ``geometry`` (n, 3) rows [throat, mouth, length]."""
+def wall_penetration(
+    positions: np.ndarray, axes: np.ndarray, geometry: np.ndarray, task: FunnelTask
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`funnel_penetration` with ``geometry`` (n, 3) rows [throat, mouth, length] [m]."""
     return funnel_penetration(
         positions, axes, geometry[:, 0], geometry[:, 1], geometry[:, 2], task.sphere_radius
     )
@@ -191,7 +195,7 @@ def sample_starts(
     todo = np.arange(n)
     while todo.size:
         positions[todo] = rng.uniform(-task.start_half_width, task.start_half_width, (todo.size, 3))
-        depth, _ = _penetration(positions[todo], axes[todo], geometry[todo], task)
+        depth, _ = wall_penetration(positions[todo], axes[todo], geometry[todo], task)
         bad = (depth > task.deep_penetration_ratio * task.sphere_radius) | (
             np.linalg.norm(positions[todo], axis=1) < task.success_distance
         )
@@ -230,7 +234,7 @@ def step_spheres(
         axes: (n, 3); geometry: (n, 3) rows [throat, mouth, length] [m].
     """
     positions = positions + task.time_step * clip_velocity(velocities, task.action_bound)
-    depth, normal = _penetration(positions, axes, geometry, task)
+    depth, normal = wall_penetration(positions, axes, geometry, task)
     distance = np.linalg.norm(positions, axis=1)
     reached = distance < task.success_distance
     deep = depth > task.deep_penetration_ratio * task.sphere_radius
@@ -262,17 +266,26 @@ def straight_path_blocked(
     samples = int(np.ceil(np.linalg.norm(positions, axis=1).max(initial=0.0) / 0.005)) + 1
     blocked = np.zeros(len(positions), dtype=bool)
     for fraction in np.linspace(0.0, 1.0, samples):
-        depth, _ = _penetration(fraction * positions, axes, geometry, task)
+        depth, _ = wall_penetration(fraction * positions, axes, geometry, task)
         blocked |= depth > task.deep_penetration_ratio * task.sphere_radius
     return blocked
 
 
 def _spaces(task: FunnelTask) -> tuple[gym.spaces.Box, gym.spaces.Box]:
-    high = np.array([np.inf] * 3 + [1.0] * 3, dtype=np.float32)
+    # The farthest a sphere can get from the target: a box corner plus a full episode's travel.
+    reach = np.sqrt(3) * task.start_half_width + task.max_episode_steps * task.step_length
+    high = np.array([reach] * 3 + [1.0] * 3, dtype=np.float32)
     observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
     bound = np.float32(task.action_bound)
     action_space = gym.spaces.Box(-bound, bound, shape=(3,), dtype=np.float32)
     return observation_space, action_space
+
+
+def _vector_option(value: Any, name: str) -> np.ndarray:
+    vector = np.asarray(value, dtype=np.float64)
+    if vector.shape != (3,) or not np.all(np.isfinite(vector)):
+        raise ValueError(f"reset option {name!r} must be 3 finite numbers, got {value!r}")
+    return vector.reshape(1, 3)
 
 
 class FunnelSphereEnv(gym.Env):
@@ -285,7 +298,8 @@ class FunnelSphereEnv(gym.Env):
     ## Observation space
     ``Box((6,), float32)``: ``[target - x (3) [m], (d / r) n (3) [-]]`` with ``d`` the depth of
     the sphere into the wall and ``n`` the unit direction that pushes it out (the normalized
-    contact force); the force part lies in [-1, 1].
+    contact force); the force part lies in [-1, 1], the position part within the farthest
+    reach of an episode.
 
     ## Rewards
     Per step ``-||x - target||`` (times ``step_length / reference_step_length``, 1 by default),
@@ -295,7 +309,8 @@ class FunnelSphereEnv(gym.Env):
     ## Starting state
     The funnel axis is uniform on the unit sphere, the sphere uniform in the 1 m box around the
     target; starts deeper than ``0.5 r`` in the wall or within ``epsilon`` of the target are
-    drawn again. All from ``self.np_random``.
+    drawn again. All from ``self.np_random``. ``reset(options={"position": x, "axis": a})``
+    places the sphere [m] and orients the funnel by hand instead.
 
     ## Episode end
     Terminated when ``||x - target|| < epsilon`` (success) or ``d > 0.5 r`` (unless the task
@@ -324,8 +339,20 @@ class FunnelSphereEnv(gym.Env):
         super().reset(seed=seed)
         self._geometry_row = geometry_rows(self.geometry, 1)
         self._position, self._axis = sample_starts(self.np_random, 1, self._geometry_row, self.task)
+        options = options or {}
+        unknown = set(options) - {"position", "axis"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; use 'position', 'axis'")
+        if "position" in options:
+            self._position = _vector_option(options["position"], "position")
+        if "axis" in options:
+            axis = _vector_option(options["axis"], "axis")
+            norm = np.linalg.norm(axis)
+            if norm == 0:
+                raise ValueError("reset option 'axis' must be nonzero")
+            self._axis = axis / norm
         self._steps = 0
-        depth, normal = _penetration(self._position, self._axis, self._geometry_row, self.task)
+        depth, normal = wall_penetration(self._position, self._axis, self._geometry_row, self.task)
         return observe(self._position, depth, normal, self.task)[0], {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -376,7 +403,7 @@ class BatchedFunnelVecEnv(VecEnv):
             self._rng, indices.size, self._geometry_rows[indices], self.task
         )
         self._steps[indices] = 0
-        depth, normal = _penetration(
+        depth, normal = wall_penetration(
             self._positions[indices], self._axes[indices], self._geometry_rows[indices], self.task
         )
         return observe(self._positions[indices], depth, normal, self.task)

@@ -68,7 +68,7 @@ training:
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 116.8
+  wall_seconds: 197.1
   torch_threads: 1
 library_versions:
   python: 3.11.7
@@ -81,6 +81,7 @@ funnel_evaluation:
   policy: haptic_sphere
   episodes: 1000
   seed: 7
+  time_step: 0.1
   funnel:
     throat_radius: 0.3
     mouth_radius: 1.0
@@ -91,6 +92,7 @@ funnel_evaluation:
   mean_steps_to_target: 5.293293293293293
   mean_time_to_target: 0.5293293293293293
   mean_speed: 0.9918238120705556
+  mean_peak_force: 0.1807522177696228
   behind_wall_success_rate: 0.9965753424657534
   behind_wall_share: 0.292
   haptics_blind:
@@ -100,4 +102,5 @@ funnel_evaluation:
     mean_steps_to_target: 4.142253521126761
     mean_time_to_target: 0.4142253521126761
     mean_speed: 1.0
+    mean_peak_force: 0.27882489562034607
     behind_wall_success_rate: 0.00684931506849315
