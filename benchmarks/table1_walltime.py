@@ -4,9 +4,9 @@ Runs the same sample (by default one trial of every task x controller cell of Ta
 so the sample has the table's mix of tasks) through the batch machinery with 1 worker
 and then with 2 workers, in the same run, and prints one JSON line: trials per hour of
 each (from the batch wall time, and steady: start-up amortized), their ratio, and the
-full table's wall time extrapolated from each steady rate. The ratio is measured in one
-run, so it stays meaningful when other processes load the machine; the absolute times
-do not (the load average is printed beside them).
+full table's wall time extrapolated from each steady rate. Both counts run in the same
+invocation, but the gain of a second worker shows only when no other process holds the
+second core: the load average is printed beside the numbers.
 
     python benchmarks/table1_walltime.py [--trials-per-cell 1] [--seed 0]
 """
