@@ -30,8 +30,11 @@ it pauses the replay at 7.5 s of recorded (simulation) time, e.g. for a screensh
 
 from __future__ import annotations
 
+import base64
 import dataclasses
+import gzip
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +77,21 @@ _SEEK_SCRIPT = """
   })();
 </script>
 """
+
+
+# How StaticHtml() inlines each Meshcat message; write_recording gzips the large ones (mostly
+# the per-frame cloth meshes, whose face indices repeat) and inflates them in the browser
+# with DecompressionStream (Chrome 80, Firefox 113, Safari 16.4), about halving the file.
+_MESSAGE_FETCH = re.compile(
+    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
+    r"\.then\(res => res\.arrayBuffer\(\)\)"
+)
+_GZIP_FETCH = (
+    'fetch("data:application/gzip;base64,{payload}")\n'
+    '    .then(res => new Response(res.body.pipeThrough(new DecompressionStream("gzip")))'
+    ".arrayBuffer())"
+)
+_GZIP_MIN_BYTES = 4096
 
 
 @dataclasses.dataclass
@@ -330,15 +348,30 @@ class ClothVisualizer(LeafSystem):
         )
 
 
+def _gzip_large_messages(html: str) -> str:
+    """`html` (StaticHtml()) with every inlined message over _GZIP_MIN_BYTES gzipped."""
+    if html.count('fetch("data:application/octet-binary;') != len(_MESSAGE_FETCH.findall(html)):
+        raise RuntimeError("Meshcat's StaticHtml() inlines messages in an unexpected form")
+
+    def compress(match: re.Match) -> str:
+        message = base64.b64decode(match.group(1))
+        if len(message) < _GZIP_MIN_BYTES:
+            return match.group(0)
+        payload = base64.b64encode(gzip.compress(message, compresslevel=6, mtime=0))
+        return _GZIP_FETCH.format(payload=payload.decode("ascii"))
+
+    return _MESSAGE_FETCH.sub(compress, html)
+
+
 def write_recording(meshcat: Meshcat, path: str | Path) -> Path:
     """Stop `meshcat`'s recording, publish it as its animation, and write the scene with
-    the animation as one self-contained HTML file at `path` (parent folders are created).
-    Returns the path. Raises `OSError` with the path in its message when it can't be
-    written."""
+    the animation as one self-contained HTML file at `path` (parent folders are created;
+    large messages gzipped, see _MESSAGE_FETCH). Returns the path. Raises `OSError` with
+    the path in its message when it can't be written."""
     path = Path(path)
     meshcat.StopRecording()
     meshcat.PublishRecording()
-    html = meshcat.StaticHtml()
+    html = _gzip_large_messages(meshcat.StaticHtml())
     closing = html.rfind("</body>")
     if closing < 0:
         raise RuntimeError("Meshcat's StaticHtml() has no </body>; cannot add the seek script")

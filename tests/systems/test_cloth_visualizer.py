@@ -2,6 +2,7 @@
 the self-contained HTML replay."""
 
 import base64
+import gzip
 import re
 from collections import defaultdict
 
@@ -183,12 +184,14 @@ def test_recording_shows_exactly_the_current_cloth_frame():
 
 
 def payloads(html):
-    """The decoded messages that StaticHtml() inlines as base64 data URLs."""
-    return [base64.b64decode(p) for p in re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)]
+    """The decoded messages inlined as base64 data URLs (gzipped or not) in `html`."""
+    found = re.findall(r'fetch\("data:application/([a-z-]+);base64,([A-Za-z0-9+/=]+)"', html)
+    decoded = [(kind, base64.b64decode(payload)) for kind, payload in found]
+    return [gzip.decompress(data) if kind == "gzip" else data for kind, data in decoded]
 
 
 def test_recorded_html_is_self_contained_and_holds_every_frame(meshcat, tmp_path):
-    vertices, faces = sheet()
+    vertices, faces = sheet(n=30)  # frame meshes large enough to be gzipped
     builder = DiagramBuilder()
     dut = builder.AddSystem(
         ClothVisualizer(meshcat, faces, NUM_SENSORS, num_guide_points=NUM_GUIDE_POINTS)
@@ -223,6 +226,7 @@ def test_recorded_html_is_self_contained_and_holds_every_frame(meshcat, tmp_path
         assert any(shape.astype(np.float32).tobytes() in m for m in frame_meshes)
     animation = [m for m in messages if b"set_animation" in m]
     assert len(animation) == 1 and animation[0].count(b".visible") > len(shapes)
+    assert html.count("data:application/gzip") >= len(shapes)
     assert "location.hash" in html  # the #t=SECONDS seek script
 
 
@@ -250,3 +254,10 @@ def test_bad_faces_are_rejected(meshcat, faces, message):
 def test_faces_beyond_the_vertex_count_are_rejected(meshcat):
     with pytest.raises(ValueError, match="of only 3"):
         ClothVisualizer(meshcat, np.array([[0, 1, 3]]), NUM_SENSORS, num_vertices=3)
+
+
+def test_an_unexpected_static_html_form_is_a_clear_error():
+    from systems.cloth_visualizer import _gzip_large_messages
+
+    with pytest.raises(RuntimeError, match="unexpected form"):
+        _gzip_large_messages('fetch("data:application/octet-binary;base64,AAAA").then(f)')
