@@ -28,8 +28,6 @@ it pauses the replay at 7.5 s of recorded (simulation) time, e.g. for a screensh
 `replay.html#t=7.5&camera=1.5,-1.5,1.8&target=0,0,1` also places the camera [m, world].
 """
 
-from __future__ import annotations
-
 import base64
 import dataclasses
 import gzip
@@ -99,11 +97,12 @@ class ClothVisualizerParams:
     """Drawing options of `ClothVisualizer`.
 
     publish_period: [s] between draws. recording_frame_period: [s] between the cloth (and
-    guide) meshes kept while recording, rounded up to a multiple of publish_period; the
-    HTML grows by one mesh (~12 bytes per vertex + 12 per face, base64 +33 %) per frame.
+    guide) meshes kept while recording, rounded up to a multiple of publish_period; each
+    adds one mesh to the HTML (12 bytes per vertex + 12 per face, then gzip and base64).
     prefix: Meshcat path of everything drawn here (relative paths live under /drake).
     Colours are [r, g, b, a] in [0, 1]; a sensor's colour runs green -> yellow -> red over
-    |normalized force| in [0, 1] (clamped), quantized to `force_levels` levels.
+    |normalized force| in [0, 1] (clamped), quantized to `force_levels` levels. Loads
+    with `pydrake.common.yaml.yaml_load_typed` (so no postponed annotations here).
     """
 
     publish_period: float = 1.0 / 30.0

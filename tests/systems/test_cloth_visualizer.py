@@ -8,6 +8,7 @@ from collections import defaultdict
 
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -95,6 +96,15 @@ def test_force_colors_run_green_to_red_and_clamp():
     assert green[1] > green[0] and red[0] > red[1] and yellow[0] > 0.9 and yellow[1] > 0.8
     forces = np.array([[0, 0, 0], [0.3, 0.4, 0], [2.0, 0, 0], [0, -0.5, 0]])
     np.testing.assert_array_equal(force_levels_of(forces, 11), [0, 5, 10, 5])
+
+
+def test_params_load_from_yaml():
+    params = yaml_load_typed(
+        schema=ClothVisualizerParams,
+        data="recording_frame_period: 0.08\ncloth_rgba: [1, 0, 0, 1]\n",
+    )
+    assert params.recording_frame_period == 0.08 and params.cloth_rgba == [1, 0, 0, 1]
+    assert params.publish_period == ClothVisualizerParams().publish_period
 
 
 def test_ports_and_live_scene_paths(meshcat):
