@@ -326,9 +326,12 @@ class ClothVisualizer(LeafSystem):
 
     def _draw_recorded_frame(self, vertices: np.ndarray, guide: np.ndarray, time: float) -> None:
         frame = self._recorded_frames
-        for kind, draw in (("cloth", self._draw_cloth), ("guide", self._draw_guide)):
+        for kind, draw, points in (
+            ("cloth", self._draw_cloth, vertices),
+            ("guide", self._draw_guide, guide),
+        ):
             path = self.path(f"{kind}/frames/{frame}")
-            draw(path, vertices if kind == "cloth" else guide)
+            draw(path, points)
             # Hidden from the first recorded frame until its own time, then until the next.
             self._meshcat.SetProperty(path, "visible", False, self._first_recorded_time)
             self._meshcat.SetProperty(path, "visible", True, time)
