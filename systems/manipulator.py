@@ -188,10 +188,8 @@ def place_sensors(
     for i in order:
         capsule = capsules[i]
         start, end = capsule.p_BA, capsule.p_BB
-        if capsule.body_name == leading_body and np.linalg.norm(start) > np.linalg.norm(end):
-            start, end = end, start
-        if i in leading:  # walk from the tip inward so the tip comes first
-            start, end = end, start
+        if i in leading and np.linalg.norm(start) < np.linalg.norm(end):
+            start, end = end, start  # walk from the tip inward so the tip comes first
         length = float(np.linalg.norm(end - start))
         # The tolerance keeps a length that is a multiple of the spacing from rounding up.
         intervals = math.ceil(length / spacing - 1e-9) if length > 0 else 0
