@@ -32,7 +32,7 @@ from training.funnel_env import (  # noqa: E402
 )
 
 AXIS = np.array([[0.0, 0.0, 1.0]])
-START = np.array([[0.5, 0.0, 0.12]])  # outside the wide cone, facing its outer wall
+START = np.array([[0.5, 0.5, 0.25]])  # a box corner outside the wide cone, facing its wall
 
 
 def trajectory(controller, task, geometry: FunnelGeometry) -> np.ndarray:
@@ -50,11 +50,16 @@ def trajectory(controller, task, geometry: FunnelGeometry) -> np.ndarray:
     return np.array(path)
 
 
-def draw_wall(ax, geometry: FunnelGeometry, style: str, label: str) -> None:
+def draw_wall(ax, geometry: FunnelGeometry, style: str, colour: str, label: str) -> None:
     s = np.array([0.0, geometry.length])
     rho = np.array([geometry.throat_radius, geometry.mouth_radius])
     for side in (1, -1):
-        ax.plot(side * rho, s, style, lw=2.5, label=label if side == 1 else None)
+        ax.plot(side * rho, s, style, color=colour, lw=2.5, label=label if side == 1 else None)
+
+
+def meridian(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radial and axial coordinates [m] of (k, 3) centres (the funnel axis is z)."""
+    return np.hypot(path[:, 0], path[:, 1]), path[:, 2]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,39 +85,37 @@ def main(argv: list[str] | None = None) -> int:
         levels=[0.5, 1.5],
         colors=["#f4c7c3"],
     )
-    draw_wall(ax, SHALLOW_FUNNEL, "--", "shallow funnel (curriculum start)")
-    draw_wall(ax, WIDE_FUNNEL, "k-", "wide funnel (final); shaded: deep band d > r/2")
+    draw_wall(ax, SHALLOW_FUNNEL, "--", "tab:orange", "shallow funnel (curriculum start)")
+    draw_wall(ax, WIDE_FUNNEL, "-", "k", "wide funnel (final); shaded: deep band d > r/2")
     ax.add_patch(plt.Rectangle((-0.5, -0.5), 1.0, 1.0, fill=False, ls=":", color="gray"))
-    ax.text(-0.49, -0.48, "start box (1 m)", color="gray", fontsize=8)
+    ax.text(-0.49, 0.44, "start box (1 m)", color="gray", fontsize=8)
 
     learned = trajectory(policy.act, task, WIDE_FUNNEL)
     blind = trajectory(blind_controller(task), task, WIDE_FUNNEL)
     ax.plot(
-        learned[:, 0],
-        learned[:, 2],
+        *meridian(learned),
         "o-",
         color="tab:blue",
         ms=3,
-        label=f"haptic policy: target in {len(learned) - 1} steps",
+        label=f"haptic policy: at the target in {len(learned) - 1} steps",
     )
     ax.plot(
-        blind[:, 0],
-        blind[:, 2],
+        *meridian(blind),
         "x-",
         color="tab:red",
         ms=5,
         label=f"haptics-blind: torn after {len(blind) - 1} steps",
     )
-    for centre, colour in ((learned[0], "tab:gray"), (learned[-1], "tab:blue")):
-        ax.add_patch(plt.Circle((centre[0], centre[2]), r, fill=False, color=colour))
+    for path, colour in ((learned[:1], "tab:gray"), (learned[-1:], "tab:blue")):
+        ax.add_patch(plt.Circle(np.ravel(meridian(path)), r, fill=False, color=colour))
     ax.plot(0, 0, "*", color="gold", ms=16, mec="k", label="target (throat centre)")
-    ax.set_xlabel("radial coordinate [m]")
+    ax.set_xlabel("radial coordinate [m] (runs: distance from the axis)")
     ax.set_ylabel("axial coordinate s [m] (throat at 0, mouth at +L)")
     ax.set_title(f"Analytic funnel, sphere radius {r} m, step {task.time_step} s")
     ax.set_aspect("equal")
     ax.set_xlim(-1.2, 1.2)
     ax.set_ylim(-0.55, 1.15)
-    ax.legend(loc="upper center", fontsize=7, framealpha=0.9)
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
     fig.tight_layout()
     args.output.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.output, dpi=110)
