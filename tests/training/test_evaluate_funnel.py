@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from models.policy import SpherePolicy, policy_directory
-from training.evaluate_funnel import blind_controller, main, run_episodes
+from training.evaluate_funnel import blind_controller, evaluate_policy, main, run_episodes
 from training.funnel_env import WIDE_FUNNEL, FunnelTask, geometry_rows, straight_path_blocked
 
 TASK = FunnelTask()
@@ -52,3 +52,11 @@ def test_evaluation_cli_reports_a_bad_policy_directory(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--policy", str(tmp_path), "--json"])
     assert "no policy.yaml" in capsys.readouterr().err
+
+
+def test_shipped_haptic_policy_meets_the_funnel_acceptance():
+    result = evaluate_policy(SpherePolicy.load(policy_directory("haptic_sphere")), 1000, 7)
+    assert result["success_rate"] >= 0.99
+    assert result["deep_penetration_rate"] <= 0.01
+    assert result["behind_wall_success_rate"] >= 0.95
+    assert result["haptics_blind"]["behind_wall_success_rate"] < 0.5
