@@ -100,15 +100,16 @@ class ClothVisualizerParams:
     guide) meshes kept while recording, rounded up to a multiple of publish_period; each
     adds one mesh to the HTML (12 bytes per vertex + 12 per face, then gzip and base64).
     prefix: Meshcat path of everything drawn here (relative paths live under /drake).
-    Colours are [r, g, b, a] in [0, 1]; a sensor's colour runs green -> yellow -> red over
-    |normalized force| in [0, 1] (clamped), quantized to `force_levels` levels. Loads
-    with `pydrake.common.yaml.yaml_load_typed` (so no postponed annotations here).
+    Colours are [r, g, b, a] in [0, 1], the cloth translucent so that the limb inside it
+    shows; a sensor's colour runs green -> yellow -> red over |normalized force| in [0, 1]
+    (clamped), quantized to `force_levels` levels. Loads with
+    `pydrake.common.yaml.yaml_load_typed` (so no postponed annotations here).
     """
 
     publish_period: float = 1.0 / 30.0
     recording_frame_period: float = 0.1
     prefix: str = "clothnav"
-    cloth_rgba: list[float] = dataclasses.field(default_factory=lambda: [0.35, 0.55, 0.85, 1.0])
+    cloth_rgba: list[float] = dataclasses.field(default_factory=lambda: [0.35, 0.55, 0.85, 0.6])
     sensor_radius: float = 0.015
     force_levels: int = 11
     target_radius: float = 0.025
