@@ -34,6 +34,7 @@ from diagrams.scenarios import GarmentConfig, LimbConfig, Scenario, ScenarioErro
 from models.garments import GENERATORS, Garment, GarmentError, load_garment_description
 from models.policy import SpherePolicy, policy_directory
 from systems.cloth import ClothParams, ClothSimulator
+from systems.cloth_visualizer import ClothVisualizer
 from systems.force_binner import ContactForceBinner
 from systems.guide_path import GuidePath
 from systems.haptic_ik import HapticIK
@@ -71,7 +72,7 @@ class DressingHandles:
     initial_condition: dict
     cloth_params: ClothParams
     meshcat_visualizer: MeshcatVisualizer | None = None
-    cloth_visualizer: object | None = None
+    cloth_visualizer: ClothVisualizer | None = None
 
 
 def uniform_rotation(rng: np.random.Generator) -> np.ndarray:
@@ -304,6 +305,15 @@ def MakeDressingDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Dres
     if meshcat is not None:
         params = MeshcatVisualizerParams(role=Role.kIllustration, prefix="limb")
         meshcat_visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+        cloth_visualizer = builder.AddNamedSystem(
+            "cloth_visualizer",
+            ClothVisualizer(meshcat, garment.faces, num_sensors, num_vertices=num_vertices),
+        )
+        connect(vertex_positions, cloth_visualizer.get_vertex_positions_input_port())
+        connect(sensor_positions, cloth_visualizer.get_sensor_positions_input_port())
+        connect(haptic_forces, cloth_visualizer.get_haptic_forces_input_port())
+        connect(leading_target, cloth_visualizer.get_leading_target_input_port())
+        connect(guide.get_guide_curve_output_port(), cloth_visualizer.get_guide_curve_input_port())
 
     diagram = builder.Build()
     diagram.set_name(f"dressing_{scenario.task}_{scenario.controller}")

@@ -45,3 +45,91 @@ tube:
     start_offset: 0.15
     length_scale: 0.4
     linear_speed: 0.2
+
+# An arm enters the front of a jacket hanging from its shoulders and goes out of the
+# right sleeve; joints drawn within ~17 degrees of the rest pose.
+jacket:
+  <<: *base
+  task: jacket
+  f_max: 40.0
+  limb:
+    model: arm
+    base_translation: [0.1, -0.9, -0.4]
+    base_rpy_deg: [0.0, 0.0, 90.0]
+    rest_pose: {elbow: 0.3, shoulder_pitch: 0.2}
+    revolute_range: 0.15
+    prismatic_range: 0.03
+    position_limits: {shoulder_x: [-0.1, 1.0], shoulder_y: [-0.3, 0.3], shoulder_z: [-0.3, 0.4]}
+  garment:
+    generator: jacket
+  cloth:
+    <<: *cloth
+    bending_compliance: 0.01
+  control:
+    <<: *control
+    length_scale: 0.2
+    linear_speed: 0.2
+
+# A leg above shorts pinned open at the waistband: the toe goes in at the waistband and
+# out of the right leg; hip translation and ~6 degrees of every joint drawn.
+shorts:
+  <<: *base
+  task: shorts
+  f_max: 40.0
+  limb:
+    model: leg
+    base_translation: [-0.12, 0.1, 1.05]
+    base_rpy_deg: [0.0, 0.0, -90.0]
+    rest_pose: {knee: 0.2, ankle: -0.2}
+    revolute_range: 0.05
+    prismatic_range: 0.03
+  garment:
+    generator: shorts
+  control:
+    <<: *control
+    length_scale: 0.2
+    linear_speed: 0.2
+
+# An arm starting inside a T-shirt pinned at its right shoulder goes up through the body
+# and out of the right sleeve; ~17 degrees around the rest pose, more at the elbow.
+tshirt:
+  <<: *base
+  task: tshirt
+  f_max: 40.0
+  limb:
+    model: arm
+    base_translation: [0.02, 0.0, -1.1]
+    base_rpy_deg: [45.0, -90.0, 45.0]
+    rest_pose: {elbow: 0.3}
+    revolute_range: 0.15
+    prismatic_range: 0.03
+    joint_ranges: {elbow: 0.3}
+    position_limits: {shoulder_x: [-0.1, 0.45], shoulder_y: [-0.1, 0.1], shoulder_z: [-0.1, 0.1]}
+  garment:
+    generator: tshirt
+    route: [right_armhole, right_sleeve_opening]
+  control:
+    <<: *control
+    length_scale: 0.2
+    linear_speed: 0.2
+
+# The upper body of the paper's conclusion (torso, head, two arms) reaches with its right
+# hand forward through a cloth tube held horizontally in front of it, pinned at both rings.
+upper_body:
+  <<: *base
+  task: upper_body
+  f_max: 40.0
+  limb:
+    model: upper_body
+    leading_body: right_hand
+    rest_pose: {right_elbow: 1.0}
+    revolute_range: 0.05
+    prismatic_range: 0.02
+    position_limits: {torso_x: [-0.3, 1.0]}
+  garment:
+    generator: tube
+    translation: [0.78, -0.707, 0.43]
+  control:
+    <<: *control
+    length_scale: 0.2
+    linear_speed: 0.2

@@ -20,6 +20,7 @@ from pydrake.systems.analysis import Simulator
 
 from diagrams.dressing import MakeDressingDiagram
 from diagrams.scenarios import Scenario
+from systems.cloth_visualizer import write_recording
 
 # Modules whose LeafSystems make up each part of the timing split (the rest is framework).
 PARTS = {
@@ -107,8 +108,7 @@ def run_trial(
     recording = meshcat is not None and record_path is not None
     if recording:
         handles.meshcat_visualizer.StartRecording(set_transforms_while_recording=True)
-        if handles.cloth_visualizer is not None:
-            handles.cloth_visualizer.start_recording()
+        handles.cloth_visualizer.start_recording()
     message = ""
     profiler = cProfile.Profile() if profile else None
     simulation_start = time.perf_counter()
@@ -124,7 +124,8 @@ def run_trial(
             profiler.disable()
     simulation_seconds = time.perf_counter() - simulation_start
     if recording:
-        _write_recording(meshcat, handles, Path(record_path))
+        handles.cloth_visualizer.stop_recording()
+        write_recording(meshcat, Path(record_path))
 
     outcome = handles.monitor.outcome(handles.monitor.GetMyContextFromRoot(context))
     failure = "error" if message else (outcome.failure if outcome.decided else "timeout")
@@ -144,16 +145,6 @@ def run_trial(
         message=message,
         part_seconds=_part_seconds(profiler, simulation_seconds) if profiler else {},
     )
-
-
-def _write_recording(meshcat, handles, record_path: Path) -> None:
-    handles.meshcat_visualizer.StopRecording()
-    handles.meshcat_visualizer.PublishRecording()
-    if handles.cloth_visualizer is not None:
-        handles.cloth_visualizer.stop_recording()
-        handles.cloth_visualizer.publish_recording()
-    record_path.parent.mkdir(parents=True, exist_ok=True)
-    record_path.write_text(meshcat.StaticHtml())
 
 
 def _json_able(value):

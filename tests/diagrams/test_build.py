@@ -1,0 +1,70 @@
+"""`python diagrams/build.py`: argument errors exit 2, a shortened trial runs end to end."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from diagrams.build import main
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+SHORT = "timing: {settle: 0.1, interpolation: 0.1, control: 0.3}"
+FIELDS = {
+    "task",
+    "controller",
+    "seed",
+    "success",
+    "time_to_completion",
+    "failure",
+    "max_normalized_force",
+    "sim_seconds",
+    "wall_seconds",
+}
+
+
+def test_unknown_task_exits_2_naming_the_known_tasks(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--task", "sweater", "--no-meshcat"])
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert "unknown task 'sweater'" in error and "jacket" in error
+
+
+def test_missing_garment_description_exits_2(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--task", "tube", "--no-meshcat", "--garment", str(tmp_path / "none.yaml")])
+    assert exit_info.value.code == 2
+    assert "garment description not found" in capsys.readouterr().err
+
+
+def test_record_without_meshcat_is_refused(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--task", "tube", "--no-meshcat", "--record", str(tmp_path / "r.html")])
+    assert exit_info.value.code == 2
+
+
+def test_json_trial_runs_end_to_end_as_a_script(tmp_path):
+    graph = tmp_path / "diagram.dot"
+    command = [sys.executable, "diagrams/build.py", "--task", "tube", "--seed", "2"]
+    command += ["--no-meshcat", "--json", "--scenario_text", SHORT, "--graphviz", str(graph)]
+    completed = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stderr
+    lines = completed.stdout.strip().splitlines()
+    assert len(lines) == 1
+    record = json.loads(lines[0])
+    assert FIELDS <= set(record)
+    assert (record["task"], record["controller"], record["seed"]) == ("tube", "haptic", 2)
+    assert record["sim_seconds"] == pytest.approx(0.5, abs=0.02)
+    assert graph.read_text().lstrip().startswith("digraph")
+
+
+def test_recorded_replay_is_a_self_contained_html(tmp_path, capsys):
+    replay = tmp_path / "replay.html"
+    code = main(["--task", "tube", "--scenario_text", SHORT, "--record", str(replay), "--json"])
+    assert code == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["task"] == "tube"
+    html = replay.read_text()
+    assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:200]
+    assert "http://" not in html.split("<script", 1)[0]

@@ -1,0 +1,142 @@
+"""The dressing Diagram: every task x controller builds fully connected, and closed-loop
+runs are deterministic and move the limb."""
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from diagrams.dressing import MakeDressingDiagram, uniform_rotation
+from diagrams.scenarios import CONTROLLERS, ScenarioError, known_tasks, load_scenario
+from diagrams.trial import run_trial
+
+SHORT = "timing: {settle: 0.2, interpolation: 0.2, control: 0.6}"
+
+
+def unconnected_inputs(diagram) -> list[str]:
+    connected = {(system, int(index)) for system, index in diagram.connection_map()}
+    missing = []
+    for system in diagram.GetSystems():
+        for index in range(system.num_input_ports()):
+            if (system, index) not in connected:
+                missing.append(f"{system.get_name()}.{system.get_input_port(index).get_name()}")
+    return missing
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("task", known_tasks())
+def test_every_task_and_controller_builds_fully_connected(task, controller):
+    diagram, handles = MakeDressingDiagram(load_scenario(task, controller=controller))
+    assert diagram.get_name() == f"dressing_{task}_{controller}"
+    # SceneGraph's inputs are one pose port per geometry source; only the limb's is used.
+    missing = [name for name in unconnected_inputs(diagram) if not name.startswith("scene_graph")]
+    assert missing == []
+    names = {system.get_name() for system in diagram.GetSystems()}
+    assert {"cloth", "haptic_ik", "guide_path", "trial_monitor", "force_binner"} <= names
+    assert handles.geometry.num_sensors() >= 1
+    lower = handles.plant.GetPositionLowerLimits()
+    upper = handles.plant.GetPositionUpperLimits()
+    assert np.all((lower <= handles.q_initial) & (handles.q_initial <= upper))
+
+
+def test_graphviz_string_renders():
+    diagram, _ = MakeDressingDiagram(load_scenario("tshirt"))
+    dot = diagram.GetGraphvizString()
+    assert dot.lstrip().startswith("digraph") and "haptic_ik" in dot
+    if shutil.which("dot") is None:
+        pytest.skip("graphviz `dot` not installed")
+    rendered = subprocess.run(["dot", "-Tsvg"], input=dot, capture_output=True, text=True)
+    assert rendered.returncode == 0 and "<svg" in rendered.stdout
+
+
+def test_initial_conditions_come_from_the_seed():
+    first = MakeDressingDiagram(load_scenario("jacket", seed=3))[1]
+    again = MakeDressingDiagram(load_scenario("jacket", seed=3))[1]
+    other = MakeDressingDiagram(load_scenario("jacket", seed=4))[1]
+    np.testing.assert_array_equal(first.q_initial, again.q_initial)
+    assert not np.allclose(first.q_initial, other.q_initial)
+    tube = MakeDressingDiagram(load_scenario("tube", seed=3))[1]
+    assert "garment_rotation" in tube.initial_condition
+
+
+def test_uniform_rotation_is_a_rotation_spread_over_the_sphere():
+    rng = np.random.default_rng(0)
+    axes = []
+    for _ in range(2000):
+        rotation = uniform_rotation(rng)
+        np.testing.assert_allclose(rotation @ rotation.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(rotation) == pytest.approx(1.0)
+        axes.append(rotation[:, 0])
+    # A direction uniform on the sphere has mean ~0 and E[x_k^2] = 1/3.
+    axes = np.array(axes)
+    np.testing.assert_allclose(axes.mean(axis=0), 0.0, atol=0.05)
+    np.testing.assert_allclose((axes**2).mean(axis=0), 1 / 3, atol=0.03)
+
+
+def test_closed_loop_tube_advances_the_sphere_along_its_path():
+    scenario = load_scenario("tube", seed=1, scenario_text=SHORT)
+    diagram, handles = MakeDressingDiagram(scenario)
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    geometry_context = handles.geometry.GetMyContextFromRoot(context)
+    sensors = handles.geometry.get_sensor_positions_output_port()
+    simulator.AdvanceTo(scenario.timing.settle + scenario.timing.interpolation)
+    start = sensors.Eval(geometry_context)[:3].copy()
+    target = handles.guide_path.get_leading_target_output_port().Eval(
+        handles.guide_path.GetMyContextFromRoot(context)
+    )
+    simulator.AdvanceTo(simulator.get_context().get_time() + 0.5)
+    moved = sensors.Eval(geometry_context)[:3] - start
+    direction = (target - start) / np.linalg.norm(target - start)
+    assert moved @ direction > 0.03
+
+
+def test_the_same_seed_gives_the_same_trial():
+    results = [run_trial(load_scenario("shorts", seed=5, scenario_text=SHORT)) for _ in range(2)]
+    first, second = (result.to_dict() for result in results)
+    for record in (first, second):
+        record.pop("wall_seconds")
+    assert first == second
+    assert first["sim_seconds"] > 0.5
+
+
+def test_a_user_limb_made_of_capsules_gets_sensors(tmp_path):
+    limb = tmp_path / "stick.sdf"
+    limb.write_text(USER_LIMB)
+    scenario = load_scenario("tube", scenario_text=f"limb: {{model: {limb}}}")
+    _, handles = MakeDressingDiagram(scenario)
+    sensors = handles.geometry.sensors()
+    assert len(sensors) >= 5
+    assert sensors[0].body_name == "tip"
+
+
+def test_unknown_limb_joint_in_the_rest_pose_is_a_scenario_error():
+    scenario = load_scenario("jacket", scenario_text="limb: {rest_pose: {knee: 0.3}}")
+    with pytest.raises(ScenarioError, match="no joints.*knee"):
+        MakeDressingDiagram(scenario)
+
+
+USER_LIMB = """<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="stick">
+    <link name="root"/>
+    <link name="slider"/>
+    <joint name="slide" type="prismatic">
+      <parent>root</parent><child>slider</child>
+      <axis><xyz>1 0 0</xyz><limit><lower>-1</lower><upper>1</upper></limit></axis>
+    </joint>
+    <link name="tip">
+      <collision name="c">
+        <pose>0.1 0 0 0 1.5708 0</pose>
+        <geometry><capsule><radius>0.03</radius><length>0.2</length></capsule></geometry>
+      </collision>
+    </link>
+    <joint name="bend" type="revolute">
+      <parent>slider</parent><child>tip</child>
+      <axis><xyz>0 0 1</xyz><limit><lower>-1</lower><upper>1</upper></limit></axis>
+    </joint>
+  </model>
+</sdf>
+"""

@@ -1,0 +1,65 @@
+"""Typed scenarios: every task loads, overrides apply on top, bad names fail clearly."""
+
+import pytest
+
+from diagrams.scenarios import Scenario, ScenarioError, known_tasks, load_scenario
+
+PAPER_TASKS = ("tube", "jacket", "shorts", "tshirt")
+
+
+def test_the_paper_tasks_and_upper_body_are_known():
+    tasks = known_tasks()
+    for task in (*PAPER_TASKS, "upper_body"):
+        assert task in tasks
+    assert not any(task.startswith("_") for task in tasks)
+
+
+@pytest.mark.parametrize("task", known_tasks())
+def test_every_task_loads_with_the_papers_protocol(task):
+    dut = load_scenario(task)
+    assert isinstance(dut, Scenario)
+    assert dut.task == task
+    assert dut.controller == "haptic"
+    assert dut.cloth.friction == pytest.approx(0.2)
+    assert dut.f_max > 0
+    assert dut.control.leading_weight == pytest.approx(40.0)
+    assert (dut.timing.settle, dut.timing.interpolation, dut.timing.control) == (2.0, 2.0, 10.0)
+
+
+def test_scenario_text_overrides_only_the_fields_it_names():
+    base = load_scenario("shorts")
+    dut = load_scenario(
+        "shorts", scenario_text="f_max: 3.5\ncloth: {friction: 0.7}\ntiming: {control: 1.0}"
+    )
+    assert dut.f_max == 3.5
+    assert dut.cloth.friction == 0.7
+    assert dut.timing.control == 1.0
+    assert dut.cloth.substeps == base.cloth.substeps
+    assert dut.timing.settle == base.timing.settle
+    assert dut.limb == base.limb
+
+
+def test_map_overrides_merge_into_the_scenarios_maps():
+    base = load_scenario("tshirt")
+    dut = load_scenario("tshirt", scenario_text="limb: {rest_pose: {wrist_flexion: 0.1}}")
+    assert dut.limb.rest_pose == {**base.limb.rest_pose, "wrist_flexion": 0.1}
+
+
+def test_controller_and_seed_arguments_win():
+    dut = load_scenario("tube", controller="linear", seed=7, scenario_text="seed: 3")
+    assert (dut.controller, dut.seed) == ("linear", 7)
+
+
+def test_unknown_task_lists_the_known_ones():
+    with pytest.raises(ScenarioError, match="unknown task 'sweater'.*tube.*tshirt"):
+        load_scenario("sweater")
+
+
+def test_unknown_controller_is_rejected():
+    with pytest.raises(ScenarioError, match="unknown controller 'psychic'"):
+        load_scenario("tube", controller="psychic")
+
+
+def test_bad_scenario_text_is_a_scenario_error():
+    with pytest.raises(ScenarioError, match="bad scenario_text"):
+        load_scenario("tube", scenario_text="no_such_field: 1")
