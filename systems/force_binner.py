@@ -2,6 +2,12 @@
 
 Paper, Eq. 2-3: the force on sensor i is the sum of the contact forces of the vertices
 whose nearest sensor centre is i, divided by F_max. The sensor radius plays no part.
+
+Sign: the cloth reports the force the limb exerts on each vertex (pointing away from the
+limb). A sensor feels the reaction, the force the cloth exerts on it, which points from
+the cloth toward the limb's free side: the same sense as the funnel observation `(d / r)
+n`, n pushing the sphere out of the wall, that the sphere policy was trained on. So the
+binned sum is negated before it is normalized.
 """
 
 from __future__ import annotations
@@ -51,8 +57,9 @@ class ContactForceBinner(LeafSystem):
 
     Input ports: `vertex_positions` (3N) [m], `contact_forces` (3N) [N] (force the limb
     exerts on each vertex), `sensor_positions` (3S) [m]; all row-major (rows of 3).
-    Output port `haptic_forces` (3S) [-]: binned force / `max_force` (F_max [N]). Not
-    clamped: a magnitude above 1 means the sensor exceeds F_max; consumers clamp.
+    Output port `haptic_forces` (3S) [-]: the force the cloth exerts on each sensor, i.e.
+    minus the binned vertex forces, / `max_force` (F_max [N]). Not clamped: a magnitude
+    above 1 means the sensor exceeds F_max; consumers clamp.
     """
 
     def __init__(self, num_vertices: int, num_sensors: int, max_force: float):
@@ -100,4 +107,4 @@ class ContactForceBinner(LeafSystem):
                 )
             )
         )
-        output.SetFromVector(binned.ravel() / self._max_force)
+        output.SetFromVector(-binned.ravel() / self._max_force)

@@ -40,7 +40,7 @@ def test_no_contact_gives_zero():
     assert not bin_contact_forces(vertices, np.zeros_like(vertices), sensors).any()
 
 
-def test_system_divides_by_f_max_without_clamping():
+def test_system_reports_the_reaction_on_each_sensor_over_f_max_without_clamping():
     rng = np.random.default_rng(3)
     vertices, forces, sensors = random_cloth(rng)
     f_max = 0.5  # small, so that some sensors exceed 1
@@ -50,7 +50,8 @@ def test_system_divides_by_f_max_without_clamping():
     dut.get_contact_forces_input_port().FixValue(context, forces.ravel())
     dut.get_sensor_positions_input_port().FixValue(context, sensors.ravel())
     haptic = dut.get_haptic_forces_output_port().Eval(context).reshape(-1, 3)
-    np.testing.assert_allclose(haptic, bin_contact_forces(vertices, forces, sensors) / f_max)
+    # The limb pushes the vertices; each sensor feels the opposite force.
+    np.testing.assert_allclose(haptic, -bin_contact_forces(vertices, forces, sensors) / f_max)
     assert np.linalg.norm(haptic, axis=1).max() > 1.0
 
 
