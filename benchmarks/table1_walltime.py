@@ -50,6 +50,10 @@ def measure(specs, workers: int, out_dir: Path, trial_timeout: float) -> tuple[d
     }, records
 
 
+def _without_wall_time(record: dict) -> dict:
+    return {name: value for name, value in record.items() if name != "wall_seconds"}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials-per-cell", type=int, default=1)
@@ -65,9 +69,11 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as scratch:
         one, one_records = measure(specs, 1, Path(scratch) / "one", args.trial_timeout)
         two, two_records = measure(specs, 2, Path(scratch) / "two", args.trial_timeout)
-    same = [{k: v for k, v in record.items() if k != "wall_seconds"} for record in one_records] == [
-        {k: v for k, v in record.items() if k != "wall_seconds"} for record in two_records
-    ]
+    # Trials are deterministic: a difference means the code changed between the two runs.
+    differing = sum(
+        _without_wall_time(first) != _without_wall_time(second)
+        for first, second in zip(one_records, two_records, strict=True)
+    )
     print(
         json.dumps(
             {
@@ -84,7 +90,7 @@ def main() -> int:
                 "table1_minutes_two_workers": two["table1_minutes"],
                 "target_minutes": TARGET_MINUTES,
                 "meets_target": two["table1_minutes"] <= TARGET_MINUTES,
-                "records_equal_across_worker_counts": same,
+                "records_differing_across_worker_counts": differing,
                 "outcomes_one_worker": dict(
                     Counter(record["failure"] or "success" for record in one_records)
                 ),

@@ -55,8 +55,8 @@ def evaluate(
     trial_timeout: float = 300.0,
     progress: bool = True,
 ) -> dict:
-    """Run the batch (see `diagrams.batch.run_batch`) and write its reports; the summary,
-    with `wall_seconds` [s] of this invocation."""
+    """Run the batch (see `diagrams.batch.run_batch`) and write its reports (see
+    `diagrams.report.write_reports`); the summary."""
     start = time.perf_counter()
     records = run_batch(
         specs,
@@ -68,9 +68,13 @@ def evaluate(
         trial_timeout=trial_timeout,
         progress=progress,
     )
-    summary = write_reports(records, out_dir, sweep=sweep, config=config)
-    summary["wall_seconds"] = time.perf_counter() - start
-    return summary
+    return write_reports(
+        records,
+        out_dir,
+        sweep=sweep,
+        config=config,
+        run_wall_seconds=time.perf_counter() - start,
+    )
 
 
 def _names(text: str) -> list[str]:

@@ -120,9 +120,16 @@ def summarize(records: Iterable[dict], *, sweep: bool) -> list[dict]:
 
 
 def write_reports(
-    records: Sequence[dict], out_dir: Path | str, *, sweep: bool, config: dict
+    records: Sequence[dict],
+    out_dir: Path | str,
+    *,
+    sweep: bool,
+    config: dict,
+    run_wall_seconds: float | None = None,
 ) -> dict:
-    """Write `summary.json`, `table.md` and, for a sweep, one PNG per task; the summary."""
+    """Write `summary.json`, `table.md` and, for a sweep, one PNG per task; the summary.
+    run_wall_seconds [s]: wall time of the invocation that ran the batch (a resumed batch
+    ran partly in earlier ones)."""
     out_dir = Path(out_dir)
     if not records:
         raise ValueError("no trial records to report")
@@ -131,6 +138,8 @@ def write_reports(
         "mode": "friction_sweep" if sweep else "table1",
         "config": config,
         "trials": len(records),
+        "run_wall_seconds": run_wall_seconds,
+        "trial_wall_seconds_total": sum(record["wall_seconds"] or 0.0 for record in records),
         "cells": cells,
     }
     summary["errors"] = error_messages(records)
