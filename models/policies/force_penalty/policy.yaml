@@ -68,7 +68,7 @@ training:
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 97.5
+  wall_seconds: 193.0
   torch_threads: 1
 library_versions:
   python: 3.11.7
