@@ -19,7 +19,8 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
    hanging garment;
 6. self-collision (optional): particle pairs closer than `self_collision_distance` are
    pushed apart (Jacobi, averaged per particle). Candidate pairs come from a uniform grid
-   built once per step, with a search radius that covers the motion during the step;
+   built once per step, with a search radius that covers the motion during the step up to
+   a closing speed of half a collision distance per step;
    pairs closer than 3 collision distances in the rest mesh are never candidates;
 7. capsule collision: every free particle is pushed out of every capsule to the distance
    `radius + thickness` from its axis, the capsule being interpolated linearly between its
@@ -275,7 +276,9 @@ def self_collision_search_radius(
     """Radius [m] within which self-collision candidate pairs are gathered for one step.
 
     Two particles approach by at most about twice the fastest speed times `dt`; the radius
-    adds that to the collision distance, between 0.25 and 2 collision distances.
+    adds that to the collision distance, but only between 0.25 and 0.5 collision distances
+    (the search costs about the square of the radius): pairs closing faster than
+    `distance / (2 dt)` (0.5 m/s for 1 cm and 10 ms) are caught a step late.
     """
     fastest = 0.0
     for i in range(velocities.shape[0]):
@@ -283,7 +286,7 @@ def self_collision_search_radius(
             speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2 + velocities[i, 2] ** 2
             fastest = max(fastest, speed2)
     margin = 2.0 * np.sqrt(fastest) * dt
-    return distance + min(max(margin, 0.25 * distance), 2.0 * distance)
+    return distance + min(max(margin, 0.25 * distance), 0.5 * distance)
 
 
 @njit(cache=True)
@@ -572,6 +575,42 @@ def _collide_capsules(
             positions[i, 2] = z
 
 
+@njit(cache=True, inline="always")
+def _predict_particle(i, positions, velocities, substep_start, inverse_mass, gravity_h, decay, h):
+    """Start particle i's substep: remember its position; if free, apply gravity and damping
+    and move it."""
+    for d in range(3):
+        substep_start[i, d] = positions[i, d]
+    if inverse_mass[i] > 0.0:
+        for d in range(3):
+            velocities[i, d] = (velocities[i, d] + gravity_h[d]) * decay
+            positions[i, d] += velocities[i, d] * h
+
+
+@njit(cache=True)
+def _predict(positions, velocities, substep_start, inverse_mass, gravity_h, decay, h):
+    for i in range(positions.shape[0]):
+        _predict_particle(
+            i, positions, velocities, substep_start, inverse_mass, gravity_h, decay, h
+        )
+
+
+@njit(cache=True)
+def _finish_and_predict(
+    positions, velocities, substep_start, inverse_mass, gravity_h, decay, h, predict
+):
+    """End a substep (velocities [m/s] from its displacement) and, if `predict`, start the
+    next one in the same pass."""
+    inverse_h = 1.0 / h
+    for i in range(positions.shape[0]):
+        for d in range(3):
+            velocities[i, d] = (positions[i, d] - substep_start[i, d]) * inverse_h
+        if predict:
+            _predict_particle(
+                i, positions, velocities, substep_start, inverse_mass, gravity_h, decay, h
+            )
+
+
 @njit(cache=True)
 def step_cloth(
     positions: np.ndarray,
@@ -626,7 +665,7 @@ def step_cloth(
     num = positions.shape[0]
     h = dt / substeps
     decay = np.exp(-damping * h)
-    gx, gy, gz = gravity[0] * h, gravity[1] * h, gravity[2] * h
+    gravity_h = gravity * h
     substep_start = np.empty_like(positions)
     stretch_wi, stretch_wj = _correction_weights(
         inverse_mass, stretch_i, stretch_j, stretch_compliance / (h * h)
@@ -646,6 +685,7 @@ def step_cloth(
     shift = np.zeros_like(positions)
     count = np.zeros(num, np.int64)
 
+    _predict(positions, velocities, substep_start, inverse_mass, gravity_h, decay, h)
     for sub in range(substeps):
         fraction = (sub + 1) / substeps
         for k in range(capsules_start.shape[0]):
@@ -653,17 +693,6 @@ def step_cloth(
                 caps_now[k, d] = (1.0 - fraction) * capsules_start[k, d] + fraction * (
                     capsules_end[k, d]
                 )
-        for i in range(num):
-            substep_start[i, 0] = positions[i, 0]
-            substep_start[i, 1] = positions[i, 1]
-            substep_start[i, 2] = positions[i, 2]
-            if inverse_mass[i] > 0.0:
-                velocities[i, 0] = (velocities[i, 0] + gx) * decay
-                velocities[i, 1] = (velocities[i, 1] + gy) * decay
-                velocities[i, 2] = (velocities[i, 2] + gz) * decay
-                positions[i, 0] += velocities[i, 0] * h
-                positions[i, 1] += velocities[i, 1] * h
-                positions[i, 2] += velocities[i, 2] * h
         for p in range(pinned_indices.shape[0]):
             i = pinned_indices[p]
             for d in range(3):
@@ -690,10 +719,16 @@ def step_cloth(
             )
             caps_before[:, :] = caps_now
 
-        inverse_h = 1.0 / h
-        for i in range(num):
-            for d in range(3):
-                velocities[i, d] = (positions[i, d] - substep_start[i, d]) * inverse_h
+        _finish_and_predict(
+            positions,
+            velocities,
+            substep_start,
+            inverse_mass,
+            gravity_h,
+            decay,
+            h,
+            sub + 1 < substeps,
+        )
 
     for i in range(num):
         for d in range(3):

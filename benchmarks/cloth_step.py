@@ -1,0 +1,131 @@
+"""Cloth step speed: the compiled (numba) kernel against the vectorized numpy reference.
+
+    python benchmarks/cloth_step.py [--seconds 1.0] [--garments tshirt_m shorts_med ...]
+
+For every garment (the real ones of ../shared/garments scaled by 1.4 and pinned at their
+highest loop, and the generated ones of models/garments.py at their default pins), the
+garment settles under gravity from rest while an arm of three capsules (hand, forearm,
+upper arm; radii 3.5, 4 and 5 cm) pushes horizontally into it at 0.3 m/s, aimed at its
+centroid. Both implementations step the same scenario, interleaved step by step so that
+load on a shared machine hits both alike, on one core. One JSON line per garment: vertices,
+substeps, milliseconds of CPU time (this thread's, i.e. one core) per simulated second and
+the real-time factor (simulated / CPU time) of each, their ratio, and the real-time factor
+by wall-clock time (lower where other processes share the core).
+"""
+
+import os
+
+# One core: numpy's BLAS must not spread over several.
+for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(variable, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from models import garments  # noqa: E402
+from systems.cloth import STATUS_OK, ClothParams, ClothStepper  # noqa: E402
+
+SHARED_GARMENTS = Path(__file__).resolve().parents[1].parent / "shared" / "garments"
+REAL = ("tshirt_m", "shorts_med", "jacketmedium", "test_sleeve_plane")
+GENERATED = {
+    "tube": garments.make_tube,
+    "jacket": garments.make_jacket,
+    "shorts": garments.make_shorts,
+    "tshirt": garments.make_tshirt,
+}
+ARM_SPEED = 0.3  # [m/s]
+# (distance of the segment's ends behind the tip [m], radius [m]): hand, forearm, upper arm.
+ARM = ((0.0, 0.1, 0.035), (0.1, 0.35, 0.04), (0.35, 0.65, 0.05))
+
+
+def load(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices (N, 3) [m], faces (F, 3) and pinned indices of a benchmark garment."""
+    if name in GENERATED:
+        garment = GENERATED[name]()
+        return garment.vertices, garment.faces, garment.pinned_indices()
+    garment = garments.load_obj_garment(SHARED_GARMENTS / f"{name}.obj", scale=1.4)
+    highest = max(garment.loops, key=lambda loop: garment.loop_centroid(loop)[2])
+    return garment.vertices, garment.faces, garment.loops[highest]
+
+
+def arm_capsules(vertices: np.ndarray, time_s: float) -> np.ndarray:
+    """The arm (3, 7) at time_s [s]: along +y, its tip starting 5 cm in front of the
+    garment and moving at ARM_SPEED towards the garment's centroid height."""
+    centroid = vertices.mean(axis=0)
+    tip = np.array([centroid[0], vertices[:, 1].min() - 0.05 + ARM_SPEED * time_s, centroid[2]])
+    back = np.array([0.0, 1.0, 0.0])
+    return np.array([[*(tip - near * back), *(tip - far * back), r] for near, far, r in ARM])
+
+
+def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
+    vertices, faces, pinned = load(name)
+    steppers = {
+        backend: ClothStepper(vertices, faces, pinned, params, backend=backend)
+        for backend in ("numba", "numpy")
+    }
+    # Compile (or load the cached compilation) outside the timing.
+    ClothStepper(vertices, faces, pinned, params).step(arm_capsules(vertices, 0.0))
+    cpu = dict.fromkeys(steppers, 0.0)
+    wall = dict.fromkeys(steppers, 0.0)
+    steps = int(round(seconds / params.time_step))
+    most_pairs = 0
+    for step in range(steps):
+        capsules = arm_capsules(vertices, (step + 1) * params.time_step)
+        for backend, stepper in steppers.items():
+            start_cpu, start_wall = time.thread_time(), time.perf_counter()
+            stepper.step(capsules)
+            cpu[backend] += time.thread_time() - start_cpu
+            wall[backend] += time.perf_counter() - start_wall
+        most_pairs = max(most_pairs, steppers["numba"].num_self_collision_pairs)
+    simulated = steps * params.time_step
+    compiled = steppers["numba"]
+    result = {
+        "benchmark": "cloth_step",
+        "garment": name,
+        "vertices": int(vertices.shape[0]),
+        "faces": int(faces.shape[0]),
+        "pinned": int(len(pinned)),
+        "substeps": params.substeps,
+        "self_collision": params.self_collision,
+        "capsules": len(ARM),
+        "simulated_s": simulated,
+        "status": "ok" if compiled.status == STATUS_OK else "unstable",
+        "max_edge_strain": round(compiled.max_edge_strain(), 4),
+        "max_self_collision_pairs": most_pairs,
+        "max_contact_force_n": round(float(np.abs(compiled.contact_forces).max()), 4),
+    }
+    for backend in steppers:
+        result[f"{backend}_ms_per_sim_s"] = round(1e3 * cpu[backend] / simulated, 1)
+        result[f"{backend}_real_time_factor"] = round(simulated / cpu[backend], 2)
+        result[f"{backend}_wall_real_time_factor"] = round(simulated / wall[backend], 2)
+    result["numba_speedup"] = round(cpu["numpy"] / cpu["numba"], 1)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--garments", nargs="+", default=[*REAL, *GENERATED])
+    parser.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
+    parser.add_argument("--substeps", type=int, default=ClothParams().substeps)
+    parser.add_argument("--no-self-collision", action="store_true")
+    args = parser.parse_args(argv)
+    unknown = [name for name in args.garments if name not in (*REAL, *GENERATED)]
+    if unknown:
+        parser.error(f"unknown garments {unknown}; choose from {[*REAL, *GENERATED]}")
+    if args.seconds <= 0 or args.substeps < 1:
+        parser.error("--seconds must be > 0 and --substeps >= 1")
+    if not SHARED_GARMENTS.is_dir() and any(name in REAL for name in args.garments):
+        parser.error(f"the real garments are not at {SHARED_GARMENTS}")
+    params = ClothParams(substeps=args.substeps, self_collision=not args.no_self_collision)
+    for name in args.garments:
+        print(json.dumps(benchmark(name, params, args.seconds)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
