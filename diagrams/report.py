@@ -45,10 +45,11 @@ _OUTCOME_COLOURS = {
     "error": "#7f7f7f",
     "hang": "#bcbd22",
 }
+# Colour, marker, line style and marker size: overlapping curves stay visible.
 _CONTROLLER_STYLES = {
-    "haptic": ("#1f77b4", "o"),
-    "linear": ("#d62728", "s"),
-    "penalty": ("#2ca02c", "^"),
+    "haptic": ("#1f77b4", "o", "-", 8),
+    "linear": ("#d62728", "s", "--", 6),
+    "penalty": ("#2ca02c", "^", ":", 5),
 }
 
 
@@ -319,12 +320,14 @@ def plot_friction_sweep(cells: Sequence[dict], path: Path) -> None:
             key=lambda cell: cell["friction"],
         )
         friction = [cell["friction"] for cell in series]
-        colour, marker = _CONTROLLER_STYLES.get(controller, (f"C{index}", "o"))
+        colour, marker, line, size = _CONTROLLER_STYLES.get(controller, (f"C{index}", "o", "-", 6))
         top.plot(
             friction,
             [100 * cell["success_rate"] for cell in series],
             color=colour,
             marker=marker,
+            linestyle=line,
+            markersize=size,
             label=_controller_name(controller),
         )
         top.fill_between(
