@@ -110,7 +110,7 @@ class ClothVisualizerParams:
     recording_frame_period: float = 0.1
     prefix: str = "clothnav"
     cloth_rgba: list[float] = dataclasses.field(default_factory=lambda: [0.35, 0.55, 0.85, 0.6])
-    sensor_radius: float = 0.015
+    sensor_radius: float = 0.02
     force_levels: int = 11
     target_radius: float = 0.025
     target_rgba: list[float] = dataclasses.field(default_factory=lambda: [0.1, 0.1, 0.1, 1.0])
