@@ -48,7 +48,7 @@ class ClothParams:
     substeps: int = 10
     stretch_compliance: float = 0.0
     bending_compliance: float = 1.0
-    damping: float = 0.5
+    damping: float = 1.0
     friction: float = 0.2
     thickness: float = 0.005
     self_collision: bool = True
