@@ -13,7 +13,13 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from systems.cloth_kernels import ClothTopology, build_topology, max_edge_strain, step_cloth
+from systems.cloth_kernels import (
+    ClothTopology,
+    build_topology,
+    is_finite_and_slow,
+    max_edge_strain,
+    step_cloth,
+)
 from systems.cloth_reference import step_cloth_reference
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -183,8 +189,7 @@ def advance_cloth(
     )
     step = step_cloth if backend == "numba" else step_cloth_reference
     num_pairs = step(*arguments)
-    speed2 = np.einsum("ij,ij->i", new_velocities, new_velocities)
-    if not (np.all(np.isfinite(new_positions)) and np.all(speed2 <= params.max_speed**2)):
+    if not is_finite_and_slow(new_positions, new_velocities, params.max_speed):
         return frozen
     return ClothStepResult(new_positions, new_velocities, forces, STATUS_OK, int(num_pairs))
 

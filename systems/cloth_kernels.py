@@ -270,6 +270,21 @@ def max_edge_strain(
 
 
 @njit(cache=True)
+def is_finite_and_slow(positions: np.ndarray, velocities: np.ndarray, max_speed: float) -> bool:
+    """True if positions (N, 3) [m] and velocities (N, 3) [m/s] are finite and no particle
+    is faster than max_speed [m/s]."""
+    limit2 = max_speed * max_speed
+    for i in range(positions.shape[0]):
+        speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2 + velocities[i, 2] ** 2
+        if not speed2 <= limit2:  # also catches NaN
+            return False
+        for d in range(3):
+            if not np.isfinite(positions[i, d]):
+                return False
+    return True
+
+
+@njit(cache=True)
 def self_collision_search_radius(
     velocities: np.ndarray, inverse_mass: np.ndarray, dt: float, distance: float
 ) -> float:
@@ -301,7 +316,8 @@ def self_collision_pairs(
 
     Cells are at least `search_radius` wide, so a pair lies in neighbouring cells; particles
     are sorted by cell (x fastest), so the 3 neighbouring cells along x are one contiguous
-    run and a query scans 9 runs of a sorted copy of the positions.
+    run and a query scans 5 runs (its own row and the 4 rows after it) of a sorted copy of
+    the positions.
     """
     num = positions.shape[0]
     low = np.empty(3)
@@ -351,10 +367,11 @@ def self_collision_pairs(
         cx, cy, cz = cell_index[i, 0], cell_index[i, 1], cell_index[i, 2]
         x0 = max(cx - 1, 0)
         x1 = min(cx + 1, nx - 1)
-        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+        # Visiting only b > a yields each pair once; rows before a's own row in the sort
+        # order (lower z, or the same z and lower y) hold only b < a and are skipped.
+        for z in range(cz, min(cz + 2, nz)):
+            for y in range(cy if z == cz else max(cy - 1, 0), min(cy + 2, ny)):
                 row = (z * ny + y) * nx
-                # Visiting only b > a yields each pair once.
                 for b in range(max(starts[row + x0], a + 1), starts[row + x1 + 1]):
                     dx = sorted_positions[a, 0] - sorted_positions[b, 0]
                     dy = sorted_positions[a, 1] - sorted_positions[b, 1]
@@ -439,9 +456,10 @@ def _solve_tethers(positions, particle, anchor, length):
 
 @njit(cache=True)
 def _separate_pairs(positions, inverse_mass, pairs, distance, shift, count):
-    """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle."""
-    shift[:] = 0.0
-    count[:] = 0
+    """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle.
+
+    `shift` (N, 3) and `count` (N,) are zero on entry and left zero on return (only the
+    pairs' particles are touched, so the pass costs nothing for the rest of the cloth)."""
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
@@ -463,10 +481,14 @@ def _separate_pairs(positions, inverse_mass, pairs, distance, shift, count):
         shift[j, 2] -= wj * s * dz
         count[i] += 1
         count[j] += 1
-    for i in range(positions.shape[0]):
-        if count[i] > 0:
-            for d in range(3):
-                positions[i, d] += shift[i, d] / count[i]
+    for p in range(pairs.shape[0]):
+        for end in range(2):
+            i = pairs[p, end]
+            if count[i] > 0:
+                for d in range(3):
+                    positions[i, d] += shift[i, d] / count[i]
+                    shift[i, d] = 0.0
+                count[i] = 0
 
 
 @njit(cache=True)
