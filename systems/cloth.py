@@ -45,9 +45,16 @@ class ClothParams:
         thickness: [m] gap kept between particles and capsule surfaces.
         self_collision: whether particles of the cloth push each other apart.
         self_collision_distance: [m] the smallest distance kept between two particles that
-            are at least twice that far apart in the rest mesh.
-        area_density: [kg/m^2] mass per cloth area.
+            are at least three times that far apart in the rest mesh.
+        area_density: [kg/m^2] mass per cloth area (0.2: a cotton T-shirt).
         max_speed: [m/s] a particle faster than this marks the cloth unstable.
+
+    The defaults were chosen on the paper author's T-shirt (2,671 vertices, scaled 1.4)
+    hanging from its collar: 10 substeps keep its largest edge strain near 13% after 2 s,
+    99% of the edges under 4% and the median under 0.1% (6 substeps: 27% and 8%; 14: 14%
+    and 2.5%); the shorts hanging from their waistband stay under 3%;
+    bending compliance 1 m/N lets the sleeves droop like cotton (0.01 holds them out like
+    card); damping 1/s settles the swing within about 2 s.
     """
 
     time_step: float = 0.01
@@ -229,6 +236,12 @@ class ClothStepper:
         self.num_self_collision_pairs = 0
         self._previous_capsules: np.ndarray | None = None
 
+    def place_capsules(self, capsules: np.ndarray) -> None:
+        """Put the capsules (K, 7) or 7K at a pose without sweeping them there: the next
+        step moves them from this pose (a limb placed, not moved, into the scene)."""
+        capsules = np.asarray(capsules, dtype=np.float64)
+        self._previous_capsules = capsules.reshape(-1, 7) if capsules.size else np.zeros((0, 7))
+
     def step(self, capsules: np.ndarray, pin_targets: np.ndarray | None = None) -> int:
         """Advance one time step.
 
@@ -244,7 +257,7 @@ class ClothStepper:
         capsules = np.asarray(capsules, dtype=np.float64)
         capsules = capsules.reshape(-1, 7) if capsules.size else np.zeros((0, 7))
         if self._previous_capsules is None or self._previous_capsules.shape != capsules.shape:
-            self._previous_capsules = capsules
+            self.place_capsules(capsules)
         if self.status != STATUS_OK:
             return self.status
         pin_end = self.pin_targets if pin_targets is None else np.asarray(pin_targets, float)
