@@ -284,3 +284,19 @@ def test_bad_params_are_rejected_clearly():
     vertices, faces = make_sheet(3, 3, 0.1)
     with pytest.raises(ValueError, match="substeps"):
         ClothStepper(vertices, faces, [], ClothParams(substeps=0))
+
+
+def test_a_capsule_placed_into_the_cloth_pushes_it_out_without_flinging_it():
+    params = ClothParams(damping=0.0, self_collision=False)
+    vertices, faces = make_sheet(11, 11, 0.02, origin=(-0.1, -0.1, 1.0))
+    dut = ClothStepper(vertices, faces, [], params)
+    row = capsule([-0.3, 0.0, 0.99], [0.3, 0.0, 0.99], 0.03)[0]
+    depth_before = 0.03 + params.thickness - distance_to_axis(vertices, row)
+    dut.place_capsules(row)
+    dut.step(row)
+    depth = 0.03 + params.thickness - distance_to_axis(dut.positions, row)
+    assert depth.max() < 1e-6
+    # The 2.5 cm overlap is removed without velocity (as velocity it would be depth / h =
+    # 25 m/s); what remains comes from the neighbours' pull as the sheet wraps the capsule.
+    h = params.time_step / params.substeps
+    assert np.linalg.norm(dut.velocities, axis=1).max() < 0.25 * depth_before.max() / h
