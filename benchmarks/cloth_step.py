@@ -2,15 +2,19 @@
 
     python benchmarks/cloth_step.py [--seconds 1.0] [--garments tshirt_m shorts_med ...]
 
-For every garment (the real ones of ../shared/garments scaled by 1.4 and pinned at their
-highest loop, and the generated ones of models/garments.py at their default pins), the
-garment settles under gravity from rest while an arm of three capsules (hand, forearm,
-upper arm; radii 3.5, 4 and 5 cm) pushes horizontally into it at 0.3 m/s, aimed at its
-centroid. Both implementations step the same scenario, interleaved step by step so that
-load on a shared machine hits both alike, on one core. One JSON line per garment: vertices,
-substeps, milliseconds of CPU time (this thread's, i.e. one core) per simulated second and
-the real-time factor (simulated / CPU time) of each, their ratio, and the real-time factor
-by wall-clock time (lower where other processes share the core).
+For every garment (the real ones of ../shared/garments scaled by 1.4, the T-shirt and the
+shorts pinned at their highest loop (collar, waistband), the jacket and the sleeve sheet at
+the vertices within 3 cm of their top; the generated ones of models/garments.py at their
+default pins), the garment settles under gravity from rest while an arm of three capsules
+(hand, forearm, upper arm; radii 3.5, 4 and 5 cm) pushes horizontally into it at 0.3 m/s,
+aimed at its centroid. Both implementations step the same scenario, interleaved step by
+step so that load on a shared machine hits both alike, on one core.
+
+One JSON line per garment: vertices, substeps, milliseconds of CPU time (this thread's,
+i.e. one core) per simulated second and the real-time factor (simulated / CPU time) of
+each, their ratio, the real-time factor by wall-clock time (lower where other processes
+share the core), and peak_arm_force_n, the largest total force the arm exerted on the
+cloth in a step (whether it pushed into it).
 """
 
 import os
@@ -48,9 +52,14 @@ def load(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if name in GENERATED:
         garment = GENERATED[name]()
         return garment.vertices, garment.faces, garment.pinned_indices()
-    garment = garments.load_obj_garment(SHARED_GARMENTS / f"{name}.obj", scale=1.4)
-    highest = max(garment.loops, key=lambda loop: garment.loop_centroid(loop)[2])
-    return garment.vertices, garment.faces, garment.loops[highest]
+    # The jacket's file is y-up, the others z-up (../shared/garments/README.md).
+    rpy_deg = (90.0, 0.0, 0.0) if name == "jacketmedium" else (0.0, 0.0, 0.0)
+    garment = garments.load_obj_garment(SHARED_GARMENTS / f"{name}.obj", scale=1.4, rpy_deg=rpy_deg)
+    vertices = garment.vertices
+    if name in ("tshirt_m", "shorts_med"):
+        highest = max(garment.loops, key=lambda loop: garment.loop_centroid(loop)[2])
+        return vertices, garment.faces, garment.loops[highest]
+    return vertices, garment.faces, np.flatnonzero(vertices[:, 2] > vertices[:, 2].max() - 0.03)
 
 
 def arm_capsules(vertices: np.ndarray, time_s: float) -> np.ndarray:
@@ -74,6 +83,7 @@ def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
     wall = dict.fromkeys(steppers, 0.0)
     steps = int(round(seconds / params.time_step))
     most_pairs = 0
+    peak_push = 0.0
     for step in range(steps):
         capsules = arm_capsules(vertices, (step + 1) * params.time_step)
         for backend, stepper in steppers.items():
@@ -82,6 +92,8 @@ def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
             cpu[backend] += time.thread_time() - start_cpu
             wall[backend] += time.perf_counter() - start_wall
         most_pairs = max(most_pairs, steppers["numba"].num_self_collision_pairs)
+        push = np.linalg.norm(steppers["numba"].contact_forces.sum(axis=0))
+        peak_push = max(peak_push, float(push))
     simulated = steps * params.time_step
     compiled = steppers["numba"]
     result = {
@@ -97,7 +109,7 @@ def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
         "status": "ok" if compiled.status == STATUS_OK else "unstable",
         "max_edge_strain": round(compiled.max_edge_strain(), 4),
         "max_self_collision_pairs": most_pairs,
-        "max_contact_force_n": round(float(np.abs(compiled.contact_forces).max()), 4),
+        "peak_arm_force_n": round(peak_push, 3),
     }
     for backend in steppers:
         result[f"{backend}_ms_per_sim_s"] = round(1e3 * cpu[backend] / simulated, 1)
