@@ -23,10 +23,11 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
    a closing speed of half a collision distance per step;
    pairs closer than 3 collision distances in the rest mesh are never candidates;
 7. capsule collision: every free particle is pushed out of every capsule to the distance
-   `radius + thickness` from its axis, the capsule being interpolated linearly between its
-   pose at the start and at the end of the step (so it moves a small fraction of its radius
-   per substep and cannot tunnel), then Coulomb friction at position level: the tangential
-   displacement relative to the capsule surface is removed if it is below
+   `radius + thickness` from its axis (only particles that can reach the capsule during
+   the step, chosen once per step, are examined), the capsule being interpolated linearly
+   between its pose at the start and at the end of the step (so it moves a small fraction
+   of its radius per substep and cannot tunnel), then Coulomb friction at position level:
+   the tangential displacement relative to the capsule surface is removed if it is below
    `friction * penetration` (static), else shortened by that amount (kinetic). Overlap
    that already existed at the substep's start (a limb placed into the cloth) is removed
    without velocity, so it does not fling the cloth;
@@ -508,6 +509,58 @@ def _axis_normal(sx, sy, sz):
 
 
 @njit(cache=True)
+def capsule_candidates(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    inverse_mass: np.ndarray,
+    capsules_start: np.ndarray,
+    capsules_end: np.ndarray,
+    thickness: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Free particles that may touch each capsule during a step: (K, N) indices, the first
+    `counts[k]` of row k valid, and counts (K,).
+
+    A candidate lies, at the step's start, in the bounding box of the capsule's start and end
+    poses grown by radius + thickness + a margin: the fastest particle's travel in the step
+    plus 1 cm (cloth dragged by another capsule at up to 1 m/s more than that).
+    """
+    num = positions.shape[0]
+    fastest2 = 0.0
+    for i in range(num):
+        speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2 + velocities[i, 2] ** 2
+        fastest2 = max(fastest2, speed2)
+    margin = np.sqrt(fastest2) * dt + 0.01
+    num_caps = capsules_start.shape[0]
+    candidates = np.empty((num_caps, num), np.int64)
+    counts = np.zeros(num_caps, np.int64)
+    low = np.empty(3)
+    high = np.empty(3)
+    for k in range(num_caps):
+        grow = max(capsules_start[k, 6], capsules_end[k, 6]) + thickness + margin
+        for d in range(3):
+            ends = (
+                capsules_start[k, d],
+                capsules_start[k, 3 + d],
+                capsules_end[k, d],
+                capsules_end[k, 3 + d],
+            )
+            low[d] = min(ends) - grow
+            high[d] = max(ends) + grow
+        for i in range(num):
+            if inverse_mass[i] <= 0.0:
+                continue
+            inside = True
+            for d in range(3):
+                if positions[i, d] < low[d] or positions[i, d] > high[d]:
+                    inside = False
+            if inside:
+                candidates[k, counts[k]] = i
+                counts[k] += 1
+    return candidates, counts
+
+
+@njit(cache=True)
 def _collide_capsules(
     positions,
     substep_start,
@@ -518,10 +571,12 @@ def _collide_capsules(
     thickness,
     friction,
     impulses,
+    candidates,
+    num_candidates,
 ):
-    """Push free particles out of the capsules with friction; add m * correction to
-    impulses (N, 3), leaving out (and from the velocity) the overlap already present at
-    the substep's start."""
+    """Push the candidate particles of every capsule (see `capsule_candidates`) out of it
+    with friction; add m * correction to impulses (N, 3), leaving out (and from the
+    velocity) the overlap already present at the substep's start."""
     num_caps = caps_now.shape[0]
     for k in range(num_caps):
         ax, ay, az = caps_now[k, 0], caps_now[k, 1], caps_now[k, 2]
@@ -534,19 +589,9 @@ def _collide_capsules(
         before2 = tx_ * tx_ + ty_ * ty_ + tz_ * tz_
         inverse_before2 = 1.0 / before2 if before2 > 1e-24 else 0.0
         reach_before = caps_before[k, 6] + thickness
-        # Particles outside the capsule's bounding box cannot touch it.
-        lox = min(ax, ax + sx) - reach
-        hix = max(ax, ax + sx) + reach
-        loy = min(ay, ay + sy) - reach
-        hiy = max(ay, ay + sy) + reach
-        loz = min(az, az + sz) - reach
-        hiz = max(az, az + sz) + reach
-        for i in range(positions.shape[0]):
+        for c in range(num_candidates[k]):
+            i = candidates[k, c]
             x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
-            if x < lox or x > hix or y < loy or y > hiy or z < loz or z > hiz:
-                continue
-            if inverse_mass[i] <= 0.0:
-                continue
             px, py, pz = x - ax, y - ay, z - az
             u = min(max((px * sx + py * sy + pz * sz) * inverse_length2, 0.0), 1.0)
             nx, ny, nz = px - u * sx, py - u * sy, pz - u * sz
@@ -706,6 +751,9 @@ def step_cloth(
         pairs = self_collision_pairs(positions, rest_positions, radius, exclusion)
     shift = np.zeros_like(positions)
     count = np.zeros(num, np.int64)
+    candidates, num_candidates = capsule_candidates(
+        positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
+    )
 
     _predict(positions, velocities, substep_start, inverse_mass, gravity_h, decay, h)
     for sub in range(substeps):
@@ -738,6 +786,8 @@ def step_cloth(
                 thickness,
                 friction,
                 impulses,
+                candidates,
+                num_candidates,
             )
             caps_before[:, :] = caps_now
 
