@@ -2,14 +2,18 @@
 # "_" is a task; they share `_base` through YAML anchors and merge keys (a merge is shallow,
 # so nested blocks merge their own anchors).
 #
-# F_max [N] per garment: measured with `python diagrams/calibrate.py --task <task>` (see
-# that module: a capsule is pushed into the settled, pinned garment until an edge reaches
-# the tear strain `strain_limit`; F_max is the largest binned sensor force seen before).
+# Tearing: an edge stretched beyond 1.5 times its rest length (`strain_limit: 0.5`; the
+# settled garments peak at 0.04-0.3 near their pins), or a sensor's force above F_max.
+# F_max [N] per task: measured with `python diagrams/calibrate.py --task <task> --seeds 3`
+# (see that module: the largest sensor force the garment bore before tearing while the
+# haptics-blind linear controller drove the limb along the path at 1, 2 and 3 times its
+# speed, each seed's ramp stopping at its first tear; seeds 0-2). Rerun it after changing
+# a task's limb, garment or path.
 
 _base: &base
   controller: haptic
   seed: 0
-  strain_limit: 1.0
+  strain_limit: 0.5
   cloth: &cloth
     time_step: 0.01
     substeps: 10
@@ -32,7 +36,7 @@ _base: &base
 tube:
   <<: *base
   task: tube
-  f_max: 40.0
+  f_max: 4.55  # calibrate.py --seeds 3
   limb:
     model: sphere
     sensor_spacing: 0.05
@@ -51,7 +55,7 @@ tube:
 jacket:
   <<: *base
   task: jacket
-  f_max: 40.0
+  f_max: 2.3  # calibrate.py --seeds 3
   limb:
     model: arm
     base_translation: [0.1, -0.9, -0.4]
@@ -75,10 +79,10 @@ jacket:
 shorts:
   <<: *base
   task: shorts
-  f_max: 40.0
+  f_max: 0.34  # calibrate.py --seeds 3
   limb:
     model: leg
-    base_translation: [-0.12, 0.1, 1.05]
+    base_translation: [-0.08, 0.03, 1.05]
     base_rpy_deg: [0.0, 0.0, -90.0]
     rest_pose: {knee: 0.2, ankle: -0.2}
     revolute_range: 0.05
@@ -95,7 +99,7 @@ shorts:
 tshirt:
   <<: *base
   task: tshirt
-  f_max: 40.0
+  f_max: 1.74  # calibrate.py --seeds 3
   limb:
     model: arm
     base_translation: [0.02, 0.0, -1.1]
@@ -118,7 +122,7 @@ tshirt:
 upper_body:
   <<: *base
   task: upper_body
-  f_max: 40.0
+  f_max: 1.35  # calibrate.py --seeds 3
   limb:
     model: upper_body
     leading_body: right_hand
