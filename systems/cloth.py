@@ -15,10 +15,12 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from systems.cloth_kernels import (
     ClothTopology,
+    SubstepConstraints,
     build_topology,
     is_finite_and_slow,
     max_edge_strain,
     step_cloth,
+    substep_constraints,
 )
 from systems.cloth_reference import step_cloth_reference
 
@@ -114,6 +116,16 @@ class ClothStepResult(NamedTuple):
     num_self_collision_pairs: int
 
 
+def prepare_constraints(topology: ClothTopology, params: ClothParams) -> SubstepConstraints:
+    """The constraint sweep of `topology` for the substep and compliances of `params`."""
+    return substep_constraints(
+        topology,
+        params.time_step / params.substeps,
+        params.stretch_compliance,
+        params.bending_compliance,
+    )
+
+
 def advance_cloth(
     topology: ClothTopology,
     params: ClothParams,
@@ -124,6 +136,7 @@ def advance_cloth(
     pin_start: np.ndarray | None = None,
     pin_end: np.ndarray | None = None,
     backend: str = "numba",
+    constraints: SubstepConstraints | None = None,
 ) -> ClothStepResult:
     """One cloth step of `params.time_step`; never raises on bad physics.
 
@@ -135,6 +148,8 @@ def advance_cloth(
         pin_start, pin_end: (P, 3) [m] targets of `topology.pinned_indices` at the start
             and end of the step; None keeps the pinned particles where they are.
         backend: "numba" (compiled kernel) or "numpy" (vectorized reference).
+        constraints: `prepare_constraints(topology, params)`, kept by the caller so that it
+            is not recomputed every step; None (or one made for other params) computes it.
 
     Returns:
         The new state with status STATUS_OK, or, if the capsules are not finite or the new
@@ -153,28 +168,36 @@ def advance_cloth(
     new_positions = np.array(positions, dtype=np.float64, order="C")
     new_velocities = np.array(velocities, dtype=np.float64, order="C")
     forces = np.empty_like(new_positions)
-    topology_arrays = (
-        topology.mass,
-        topology.inverse_mass,
-        topology.stretch_i,
-        topology.stretch_j,
-        topology.stretch_rest,
-        topology.bending_i,
-        topology.bending_j,
-        topology.bending_rest,
-    )
-    if backend == "numpy":
-        topology_arrays = (
-            *topology_arrays[:5],
+    state = (new_positions, new_velocities, forces, topology.mass, topology.inverse_mass)
+    substep = params.time_step / params.substeps
+    compliances = (float(params.stretch_compliance), float(params.bending_compliance))
+    if backend == "numba":
+        if constraints is None or not constraints.matches(substep, *compliances):
+            constraints = prepare_constraints(topology, params)
+        step = step_cloth
+        solver_arrays = (
+            constraints.con_i,
+            constraints.con_j,
+            constraints.rest,
+            constraints.share_i,
+            constraints.share_j,
+        )
+        compliances = ()  # already in the shares
+    else:
+        step = step_cloth_reference
+        solver_arrays = (
+            topology.stretch_i,
+            topology.stretch_j,
+            topology.stretch_rest,
             topology.stretch_colour_offsets,
-            *topology_arrays[5:],
+            topology.bending_i,
+            topology.bending_j,
+            topology.bending_rest,
             topology.bending_colour_offsets,
         )
-    arguments = (
-        new_positions,
-        new_velocities,
-        forces,
-        *topology_arrays,
+    num_pairs = step(
+        *state,
+        *solver_arrays,
         topology.tether_particle,
         topology.tether_anchor,
         topology.tether_length,
@@ -187,15 +210,12 @@ def advance_cloth(
         GRAVITY,
         float(params.time_step),
         int(params.substeps),
-        float(params.stretch_compliance),
-        float(params.bending_compliance),
+        *compliances,
         float(params.damping),
         float(params.friction),
         float(params.thickness),
         float(params.self_collision_distance) if params.self_collision else 0.0,
     )
-    step = step_cloth if backend == "numba" else step_cloth_reference
-    num_pairs = step(*arguments)
     if not is_finite_and_slow(new_positions, new_velocities, params.max_speed):
         return frozen
     return ClothStepResult(new_positions, new_velocities, forces, STATUS_OK, int(num_pairs))
@@ -228,6 +248,7 @@ class ClothStepper:
         self.params = params
         self.backend = backend
         self.topology = make_topology(vertices, faces, pinned_indices, params)
+        self._constraints = prepare_constraints(self.topology, params)
         self.positions = self.topology.rest_positions.copy()
         self.velocities = np.zeros_like(self.positions)
         self.contact_forces = np.zeros_like(self.positions)
@@ -273,6 +294,7 @@ class ClothStepper:
             self.pin_targets,
             pin_end,
             self.backend,
+            self._constraints,
         )
         self._previous_capsules = capsules
         self.pin_targets = pin_end.copy()
@@ -329,6 +351,7 @@ class ClothSimulator(LeafSystem):
         self._params = params
         self._num_capsules = int(num_capsules)
         self._topology = make_topology(vertices, faces, pinned_indices, params)
+        self._constraints = prepare_constraints(self._topology, params)
         rest = self._topology.rest_positions
         size = rest.size
 
@@ -400,6 +423,7 @@ class ClothSimulator(LeafSystem):
             context.get_discrete_state(self._velocities_index).value().reshape(shape),
             capsules_start,
             capsules_end,
+            constraints=self._constraints,
         )
         discrete_state.get_mutable_vector(self._positions_index).SetFromVector(
             result.positions.reshape(-1)

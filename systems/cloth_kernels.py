@@ -252,6 +252,65 @@ def build_topology(
     )
 
 
+@dataclass(frozen=True)
+class SubstepConstraints:
+    """The bending then the stretch constraints of a `ClothTopology` in their Gauss-Seidel
+    order (each set by colour), with the XPBD correction shares of one substep length.
+
+    Attributes:
+        con_i, con_j: (M,) uint32 particle indices (unsigned: no negative-index handling in
+            the hot loop).
+        rest: (M,) [m] rest lengths.
+        share_i, share_j: (M,) [-] `w_i / (w_i + w_j + alpha / h^2)` and the same for j, the
+            part of the correction each end takes (0 where both ends are pinned).
+        substep, stretch_compliance, bending_compliance: [s], [m/N], [m/N] what the shares
+            were computed for.
+    """
+
+    con_i: np.ndarray
+    con_j: np.ndarray
+    rest: np.ndarray
+    share_i: np.ndarray
+    share_j: np.ndarray
+    substep: float
+    stretch_compliance: float
+    bending_compliance: float
+
+    def matches(self, substep: float, stretch_compliance: float, bending_compliance: float):
+        """Whether the shares are those of this substep [s] and these compliances [m/N]."""
+        return (
+            self.substep == substep
+            and self.stretch_compliance == stretch_compliance
+            and self.bending_compliance == bending_compliance
+        )
+
+
+def substep_constraints(
+    topology: ClothTopology, substep: float, stretch_compliance: float, bending_compliance: float
+) -> SubstepConstraints:
+    """Precompute the constraint sweep of `topology` for substeps of `substep` [s] and the
+    compliances [m/N] (computed once per simulator rather than once per step)."""
+    if topology.num_particles > np.iinfo(np.uint32).max:
+        raise ValueError(f"at most {np.iinfo(np.uint32).max} particles")
+    inverse_mass = topology.inverse_mass
+    bending = _correction_weights(
+        inverse_mass, topology.bending_i, topology.bending_j, bending_compliance / substep**2
+    )
+    stretch = _correction_weights(
+        inverse_mass, topology.stretch_i, topology.stretch_j, stretch_compliance / substep**2
+    )
+    return SubstepConstraints(
+        con_i=np.concatenate([topology.bending_i, topology.stretch_i]).astype(np.uint32),
+        con_j=np.concatenate([topology.bending_j, topology.stretch_j]).astype(np.uint32),
+        rest=np.concatenate([topology.bending_rest, topology.stretch_rest]),
+        share_i=np.concatenate([bending[0], stretch[0]]),
+        share_j=np.concatenate([bending[1], stretch[1]]),
+        substep=float(substep),
+        stretch_compliance=float(stretch_compliance),
+        bending_compliance=float(bending_compliance),
+    )
+
+
 @njit(cache=True)
 def max_edge_strain(
     positions: np.ndarray, edge_i: np.ndarray, edge_j: np.ndarray, rest_lengths: np.ndarray
@@ -416,25 +475,28 @@ def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
 @njit(cache=True, fastmath={"arcp", "afn", "contract"})
 def _solve_distance_constraints(positions, con_i, con_j, rest, share_i, share_j):
     """One Gauss-Seidel sweep of XPBD distance constraints with lambda starting at 0:
-    each end moves by its share of `(rest - length)` along the constraint."""
+    each end moves by its share of `(rest - length)` along the constraint. Both ends are
+    read into locals first (i != j, so the stores cannot alias the loads)."""
     for c in range(con_i.shape[0]):
         i = con_i[c]
         j = con_j[c]
-        dx = positions[i, 0] - positions[j, 0]
-        dy = positions[i, 1] - positions[j, 1]
-        dz = positions[i, 2] - positions[j, 2]
+        xi, yi, zi = positions[i, 0], positions[i, 1], positions[i, 2]
+        xj, yj, zj = positions[j, 0], positions[j, 1], positions[j, 2]
+        dx = xi - xj
+        dy = yi - yj
+        dz = zi - zj
         length2 = dx * dx + dy * dy + dz * dz
         if length2 < 1e-24:
             continue
         s = rest[c] / np.sqrt(length2) - 1.0
         si = share_i[c] * s
         sj = share_j[c] * s
-        positions[i, 0] += si * dx
-        positions[i, 1] += si * dy
-        positions[i, 2] += si * dz
-        positions[j, 0] -= sj * dx
-        positions[j, 1] -= sj * dy
-        positions[j, 2] -= sj * dz
+        positions[i, 0] = xi + si * dx
+        positions[i, 1] = yi + si * dy
+        positions[i, 2] = zi + si * dz
+        positions[j, 0] = xj - sj * dx
+        positions[j, 1] = yj - sj * dy
+        positions[j, 2] = zj - sj * dz
 
 
 @njit(cache=True)
@@ -642,40 +704,28 @@ def _collide_capsules(
             positions[i, 2] = z
 
 
-@njit(cache=True, inline="always")
-def _predict_particle(i, positions, velocities, substep_start, inverse_mass, gravity_h, decay, h):
-    """Start particle i's substep: remember its position; if free, apply gravity and damping
-    and move it."""
-    for d in range(3):
-        substep_start[i, d] = positions[i, d]
-    if inverse_mass[i] > 0.0:
-        for d in range(3):
-            velocities[i, d] = (velocities[i, d] + gravity_h[d]) * decay
-            positions[i, d] += velocities[i, d] * h
-
-
 @njit(cache=True)
-def _predict(positions, velocities, substep_start, inverse_mass, gravity_h, decay, h):
-    for i in range(positions.shape[0]):
-        _predict_particle(
-            i, positions, velocities, substep_start, inverse_mass, gravity_h, decay, h
-        )
+def _finish_and_predict(positions, velocities, substep_start, gravity_h, decay, h, finish, predict):
+    """If `finish`, end a substep: velocities [m/s] from its displacement. If `predict`,
+    start the next: remember the positions, apply gravity and damping, move.
 
-
-@njit(cache=True)
-def _finish_and_predict(
-    positions, velocities, substep_start, inverse_mass, gravity_h, decay, h, predict
-):
-    """End a substep (velocities [m/s] from its displacement) and, if `predict`, start the
-    next one in the same pass."""
+    Pinned particles are predicted too (one branch-free loop over the flat arrays): their
+    positions are set to their targets before anything reads them, and their velocities
+    come from the next finish."""
     inverse_h = 1.0 / h
+    x = positions.reshape(-1)
+    v = velocities.reshape(-1)
+    x0 = substep_start.reshape(-1)
+    gx, gy, gz = gravity_h[0], gravity_h[1], gravity_h[2]
     for i in range(positions.shape[0]):
         for d in range(3):
-            velocities[i, d] = (positions[i, d] - substep_start[i, d]) * inverse_h
-        if predict:
-            _predict_particle(
-                i, positions, velocities, substep_start, inverse_mass, gravity_h, decay, h
-            )
+            k = 3 * i + d
+            velocity = (x[k] - x0[k]) * inverse_h if finish else v[k]
+            if predict:
+                x0[k] = x[k]
+                velocity = (velocity + (gx if d == 0 else gy if d == 1 else gz)) * decay
+                x[k] += velocity * h
+            v[k] = velocity
 
 
 @njit(cache=True)
@@ -685,12 +735,11 @@ def step_cloth(
     contact_forces: np.ndarray,
     mass: np.ndarray,
     inverse_mass: np.ndarray,
-    stretch_i: np.ndarray,
-    stretch_j: np.ndarray,
-    stretch_rest: np.ndarray,
-    bending_i: np.ndarray,
-    bending_j: np.ndarray,
-    bending_rest: np.ndarray,
+    con_i: np.ndarray,
+    con_j: np.ndarray,
+    con_rest: np.ndarray,
+    share_i: np.ndarray,
+    share_j: np.ndarray,
     tether_particle: np.ndarray,
     tether_anchor: np.ndarray,
     tether_length: np.ndarray,
@@ -703,8 +752,6 @@ def step_cloth(
     gravity: np.ndarray,
     dt: float,
     substeps: int,
-    stretch_compliance: float,
-    bending_compliance: float,
     damping: float,
     friction: float,
     thickness: float,
@@ -716,13 +763,15 @@ def step_cloth(
         positions, velocities: (N, 3) [m], [m/s], updated in place.
         contact_forces: (N, 3) [N] output, the mean force the capsules exert on each
             particle during the step.
-        mass, inverse_mass, stretch_*, bending_*, tether_*: from `ClothTopology`.
+        mass, inverse_mass, tether_*: from `ClothTopology`.
+        con_i, con_j, con_rest, share_i, share_j: the `SubstepConstraints` of the topology
+            for substeps of `dt / substeps` (and the compliances of the cloth).
         pinned_indices: (P,) int64; pin_start, pin_end: (P, 3) [m] their targets at the
             start and end of the step.
         capsules_start, capsules_end: (K, 7) capsules at the start and end of the step.
         rest_positions: (N, 3) [m], for the self-collision exclusion.
         gravity: (3,) [m/s^2].
-        substeps: >= 1. stretch_compliance, bending_compliance: [m/N]. damping: [1/s].
+        substeps: >= 1. damping: [1/s].
         friction: Coulomb coefficient [-]. thickness: [m] gap kept from capsule surfaces.
         self_collision_distance: [m]; 0 turns self-collision off.
 
@@ -734,12 +783,6 @@ def step_cloth(
     decay = np.exp(-damping * h)
     gravity_h = gravity * h
     substep_start = np.empty_like(positions)
-    stretch_wi, stretch_wj = _correction_weights(
-        inverse_mass, stretch_i, stretch_j, stretch_compliance / (h * h)
-    )
-    bend_i, bend_j = _correction_weights(
-        inverse_mass, bending_i, bending_j, bending_compliance / (h * h)
-    )
     impulses = np.zeros_like(positions)
     caps_before = capsules_start.copy()
     caps_now = np.empty_like(capsules_start)
@@ -755,7 +798,7 @@ def step_cloth(
         positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
     )
 
-    _predict(positions, velocities, substep_start, inverse_mass, gravity_h, decay, h)
+    _finish_and_predict(positions, velocities, substep_start, gravity_h, decay, h, False, True)
     for sub in range(substeps):
         fraction = (sub + 1) / substeps
         for k in range(capsules_start.shape[0]):
@@ -768,10 +811,7 @@ def step_cloth(
             for d in range(3):
                 positions[i, d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
 
-        _solve_distance_constraints(positions, bending_i, bending_j, bending_rest, bend_i, bend_j)
-        _solve_distance_constraints(
-            positions, stretch_i, stretch_j, stretch_rest, stretch_wi, stretch_wj
-        )
+        _solve_distance_constraints(positions, con_i, con_j, con_rest, share_i, share_j)
         _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
             _separate_pairs(positions, inverse_mass, pairs, self_collision_distance, shift, count)
@@ -792,14 +832,7 @@ def step_cloth(
             caps_before[:, :] = caps_now
 
         _finish_and_predict(
-            positions,
-            velocities,
-            substep_start,
-            inverse_mass,
-            gravity_h,
-            decay,
-            h,
-            sub + 1 < substeps,
+            positions, velocities, substep_start, gravity_h, decay, h, True, sub + 1 < substeps
         )
 
     for i in range(num):

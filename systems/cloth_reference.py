@@ -166,8 +166,9 @@ def step_cloth_reference(
     thickness: float,
     self_collision_distance: float,
 ) -> int:
-    """Same arguments, units and result as `cloth_kernels.step_cloth`, plus the colour
-    offsets of the stretch and bending constraints (from `ClothTopology`)."""
+    """Same units and result as `cloth_kernels.step_cloth`; in place of its
+    `SubstepConstraints` arrays it takes the stretch and bending constraints of the
+    `ClothTopology` with their colour offsets, and the compliances [m/N]."""
     h = dt / substeps
     decay = np.exp(-damping * h)
     free = np.flatnonzero(inverse_mass > 0.0)
