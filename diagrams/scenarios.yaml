@@ -47,6 +47,7 @@ tube:
     <<: *control
     straight_path: true
     start_offset: 0.15
+    lookahead: 0.2
     length_scale: 0.4
     linear_speed: 0.2
 
@@ -114,7 +115,7 @@ tshirt:
     route: [right_armhole, right_sleeve_opening]
   control:
     <<: *control
-    length_scale: 0.2
+    length_scale: 0.15  # hand radius 0.03 m / funnel sphere radius 0.2 m
     linear_speed: 0.2
 
 # The upper body of the paper's conclusion (torso, head, two arms) reaches with its right
