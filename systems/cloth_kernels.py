@@ -380,40 +380,49 @@ def self_collision_pairs(
     the positions.
     """
     num = positions.shape[0]
-    low = np.empty(3)
-    high = np.empty(3)
-    for d in range(3):
-        low[d] = positions[:, d].min()
-        high[d] = positions[:, d].max()
+    low = positions[0].copy()
+    high = positions[0].copy()
+    for i in range(1, num):
+        for d in range(3):
+            low[d] = min(low[d], positions[i, d])
+            high[d] = max(high[d], positions[i, d])
     cell = search_radius
     volume_cells = 1.0
     for d in range(3):
         volume_cells *= (high[d] - low[d]) / cell + 1.0
     if volume_cells > _MAX_CELLS_PER_PARTICLE * num:
         cell *= (volume_cells / (_MAX_CELLS_PER_PARTICLE * num)) ** (1.0 / 3.0)
+    inverse_cell = 1.0 / cell
     dims = np.empty(3, np.int64)
     for d in range(3):
-        dims[d] = np.int64((high[d] - low[d]) / cell) + 1
+        dims[d] = np.int64((high[d] - low[d]) * inverse_cell) + 1
     nx, ny, nz = dims[0], dims[1], dims[2]
     cell_index = np.empty((num, 3), np.int64)
     flat = np.empty(num, np.int64)
+    # starts[c + 1] counts cell c, then (prefix sum) starts[c] is where cell c begins.
     starts = np.zeros(nx * ny * nz + 1, np.int64)
     for i in range(num):
         for d in range(3):
-            cell_index[i, d] = min(np.int64((positions[i, d] - low[d]) / cell), dims[d] - 1)
+            cell_index[i, d] = min(np.int64((positions[i, d] - low[d]) * inverse_cell), dims[d] - 1)
         flat[i] = (cell_index[i, 2] * ny + cell_index[i, 1]) * nx + cell_index[i, 0]
         starts[flat[i] + 1] += 1
     for c in range(nx * ny * nz):
         starts[c + 1] += starts[c]
-    fill = starts[:-1].copy()
+    # Counting sort, particles of a cell in index order; it advances starts[c] to the end
+    # of cell c, which the shift afterwards turns back into its beginning.
     order = np.empty(num, np.int64)
     for i in range(num):
-        order[fill[flat[i]]] = i
-        fill[flat[i]] += 1
+        order[starts[flat[i]]] = i
+        starts[flat[i]] += 1
+    starts[1:] = starts[:-1].copy()
+    starts[0] = 0
+    # Everything the query reads, in sorted order (sequential access).
+    sorted_cells = np.empty((num, 3), np.int64)
     sorted_positions = np.empty((num, 3))
     sorted_rest = np.empty((num, 3))
     for k in range(num):
         for d in range(3):
+            sorted_cells[k, d] = cell_index[order[k], d]
             sorted_positions[k, d] = positions[order[k], d]
             sorted_rest[k, d] = rest_positions[order[k], d]
 
@@ -423,8 +432,7 @@ def self_collision_pairs(
     pairs = np.empty((capacity, 2), np.int64)
     count = 0
     for a in range(num):
-        i = order[a]
-        cx, cy, cz = cell_index[i, 0], cell_index[i, 1], cell_index[i, 2]
+        cx, cy, cz = sorted_cells[a, 0], sorted_cells[a, 1], sorted_cells[a, 2]
         x0 = max(cx - 1, 0)
         x1 = min(cx + 1, nx - 1)
         # Visiting only b > a yields each pair once; rows before a's own row in the sort
@@ -448,7 +456,7 @@ def self_collision_pairs(
                         grown[:count] = pairs[:count]
                         pairs = grown
                         capacity *= 2
-                    j = order[b]
+                    i, j = order[a], order[b]
                     pairs[count, 0] = min(i, j)
                     pairs[count, 1] = max(i, j)
                     count += 1
@@ -596,8 +604,8 @@ def capsule_candidates(
     num_caps = capsules_start.shape[0]
     candidates = np.empty((num_caps, num), np.int64)
     counts = np.zeros(num_caps, np.int64)
-    low = np.empty(3)
-    high = np.empty(3)
+    # boxes[k] = [low (3), high (3)]; one pass over the particles tests every box.
+    boxes = np.empty((num_caps, 6))
     for k in range(num_caps):
         grow = max(capsules_start[k, 6], capsules_end[k, 6]) + thickness + margin
         for d in range(3):
@@ -607,18 +615,23 @@ def capsule_candidates(
                 capsules_end[k, d],
                 capsules_end[k, 3 + d],
             )
-            low[d] = min(ends) - grow
-            high[d] = max(ends) + grow
-        for i in range(num):
-            if inverse_mass[i] <= 0.0:
-                continue
-            inside = True
-            for d in range(3):
-                if positions[i, d] < low[d] or positions[i, d] > high[d]:
-                    inside = False
-            if inside:
-                candidates[k, counts[k]] = i
-                counts[k] += 1
+            boxes[k, d] = min(ends) - grow
+            boxes[k, 3 + d] = max(ends) + grow
+    for i in range(num):
+        if inverse_mass[i] <= 0.0:
+            continue
+        x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+        for k in range(num_caps):
+            inside = (
+                (x >= boxes[k, 0])
+                & (y >= boxes[k, 1])
+                & (z >= boxes[k, 2])
+                & (x <= boxes[k, 3])
+                & (y <= boxes[k, 4])
+                & (z <= boxes[k, 5])
+            )
+            candidates[k, counts[k]] = i
+            counts[k] += inside
     return candidates, counts
 
 
