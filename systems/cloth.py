@@ -116,6 +116,11 @@ class ClothStepResult(NamedTuple):
     num_self_collision_pairs: int
 
 
+def _frozen(positions: np.ndarray, velocities: np.ndarray) -> ClothStepResult:
+    """The result of a failed step: the input state, no forces, STATUS_UNSTABLE."""
+    return ClothStepResult(positions, velocities, np.zeros_like(positions), STATUS_UNSTABLE, 0)
+
+
 def prepare_constraints(topology: ClothTopology, params: ClothParams) -> SubstepConstraints:
     """The constraint sweep of `topology` for the substep and compliances of `params`."""
     return substep_constraints(
@@ -158,9 +163,8 @@ def advance_cloth(
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    frozen = ClothStepResult(positions, velocities, np.zeros_like(positions), STATUS_UNSTABLE, 0)
-    if not (np.all(np.isfinite(capsules_start)) and np.all(np.isfinite(capsules_end))):
-        return frozen
+    if not (np.isfinite(capsules_start).all() and np.isfinite(capsules_end).all()):
+        return _frozen(positions, velocities)
     if pin_start is None:
         pin_start = positions[topology.pinned_indices]
     if pin_end is None:
@@ -217,7 +221,7 @@ def advance_cloth(
         float(params.self_collision_distance) if params.self_collision else 0.0,
     )
     if not is_finite_and_slow(new_positions, new_velocities, params.max_speed):
-        return frozen
+        return _frozen(positions, velocities)
     return ClothStepResult(new_positions, new_velocities, forces, STATUS_OK, int(num_pairs))
 
 
