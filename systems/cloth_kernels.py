@@ -399,23 +399,21 @@ def self_collision_pairs(
     nx, ny, nz = dims[0], dims[1], dims[2]
     cell_index = np.empty((num, 3), np.int64)
     flat = np.empty(num, np.int64)
-    # starts[c + 1] counts cell c, then (prefix sum) starts[c] is where cell c begins.
-    starts = np.zeros(nx * ny * nz + 1, np.int64)
+    # Counting sort, particles of a cell in index order: starts[c + 2] counts cell c; after
+    # the prefix sum starts[c + 1] is where cell c begins and serves as its fill cursor,
+    # which leaves it at the end of cell c, so starts[c] is where cell c begins.
+    starts = np.zeros(nx * ny * nz + 2, np.int64)
     for i in range(num):
         for d in range(3):
             cell_index[i, d] = min(np.int64((positions[i, d] - low[d]) * inverse_cell), dims[d] - 1)
         flat[i] = (cell_index[i, 2] * ny + cell_index[i, 1]) * nx + cell_index[i, 0]
-        starts[flat[i] + 1] += 1
-    for c in range(nx * ny * nz):
+        starts[flat[i] + 2] += 1
+    for c in range(1, nx * ny * nz + 1):
         starts[c + 1] += starts[c]
-    # Counting sort, particles of a cell in index order; it advances starts[c] to the end
-    # of cell c, which the shift afterwards turns back into its beginning.
     order = np.empty(num, np.int64)
     for i in range(num):
-        order[starts[flat[i]]] = i
-        starts[flat[i]] += 1
-    starts[1:] = starts[:-1].copy()
-    starts[0] = 0
+        order[starts[flat[i] + 1]] = i
+        starts[flat[i] + 1] += 1
     # Everything the query reads, in sorted order (sequential access).
     sorted_cells = np.empty((num, 3), np.int64)
     sorted_positions = np.empty((num, 3))
