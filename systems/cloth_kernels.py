@@ -401,8 +401,9 @@ def self_collision_pairs(
     flat = np.empty(num, np.int64)
     # Counting sort, particles of a cell in index order: starts[c + 2] counts cell c; after
     # the prefix sum starts[c + 1] is where cell c begins and serves as its fill cursor,
-    # which leaves it at the end of cell c, so starts[c] is where cell c begins.
-    starts = np.zeros(nx * ny * nz + 2, np.int64)
+    # which leaves it at the end of cell c, so starts[c] is where cell c begins. int32 halves
+    # the cache footprint of this, the largest array of the search.
+    starts = np.zeros(nx * ny * nz + 2, np.int32)
     for i in range(num):
         for d in range(3):
             cell_index[i, d] = min(np.int64((positions[i, d] - low[d]) * inverse_cell), dims[d] - 1)
