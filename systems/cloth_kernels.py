@@ -12,7 +12,9 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
 4. stretch: the same on the mesh edges with `alpha_stretch`. Bending and stretch
    constraints are each sorted by graph colour (constraints of one colour share no
    particle), which fixes the Gauss-Seidel order, keeps consecutive updates independent
-   (fast), and lets the numpy reference vectorize each colour exactly;
+   (fast), and lets the numpy reference vectorize each colour exactly. The compiled step
+   sweeps both sets as one array (`SubstepConstraints`, bending first) whose per-end
+   shares `w_i / (w_i + w_j + alpha / h^2)` are computed once per simulator;
 5. tethers (long-range attachments, as in PhysX cloth): a free particle that the mesh
    connects to a pinned particle stays within its rest geodesic (shortest edge path)
    distance of the nearest pinned particle, which stops stretch accumulating down a

@@ -5,7 +5,15 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from systems.cloth import STATUS_OK, STATUS_UNSTABLE, ClothParams, ClothStepper
+from systems.cloth import (
+    STATUS_OK,
+    STATUS_UNSTABLE,
+    ClothParams,
+    ClothStepper,
+    advance_cloth,
+    make_topology,
+    prepare_constraints,
+)
 from systems.cloth_kernels import build_topology
 
 NO_CAPSULES = np.zeros((0, 7))
@@ -250,6 +258,17 @@ def test_numba_kernel_matches_numpy_reference():
     np.testing.assert_allclose(compiled.positions, reference.positions, atol=1e-9)
     np.testing.assert_allclose(compiled.velocities, reference.velocities, atol=1e-6)
     np.testing.assert_allclose(compiled.contact_forces, reference.contact_forces, atol=1e-6)
+
+
+def test_constraints_prepared_for_other_params_are_recomputed():
+    params = ClothParams(bending_compliance=0.01, self_collision=False)
+    vertices, faces = make_sheet(8, 8, 0.02, origin=(0.0, 0.0, 0.5), vertical=True)
+    topology = make_topology(vertices, faces, np.arange(8), params)
+    stale = prepare_constraints(topology, ClothParams(substeps=3))
+    state = (vertices, np.full_like(vertices, 0.3), NO_CAPSULES, NO_CAPSULES)
+    fresh = advance_cloth(topology, params, *state)
+    given_stale = advance_cloth(topology, params, *state, constraints=stale)
+    np.testing.assert_array_equal(given_stale.positions, fresh.positions)
 
 
 def test_unstable_state_is_frozen_and_labelled():
