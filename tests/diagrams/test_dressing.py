@@ -140,3 +140,22 @@ USER_LIMB = """<?xml version="1.0"?>
   </model>
 </sdf>
 """
+
+
+def test_an_exploding_cloth_is_an_unstable_trial_not_an_exception():
+    scenario = load_scenario("tube", scenario_text=SHORT + "\ncloth: {max_speed: 1.0e-6}")
+    result = run_trial(scenario)
+    assert (result.success, result.failure) == (False, "unstable")
+    assert result.sim_seconds < 0.1
+
+
+def test_a_failure_inside_a_system_is_an_error_trial_with_its_message(monkeypatch):
+    from models.policy import SpherePolicy
+
+    def failing_act(self, observations):
+        raise RuntimeError("policy weights are corrupt")
+
+    monkeypatch.setattr(SpherePolicy, "act", failing_act)
+    result = run_trial(load_scenario("tube", scenario_text=SHORT))
+    assert (result.success, result.failure) == (False, "error")
+    assert "policy weights are corrupt" in result.to_dict()["message"]
