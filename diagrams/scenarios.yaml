@@ -31,8 +31,9 @@ _base: &base
     interpolation: 2.0
     control: 10.0
 
-# A sphere through a cloth tube pinned at both rings; the tube's orientation is uniform on
-# the sphere, the path the fixed straight line from before the entry ring to past the exit.
+# A sphere through a cloth tube pinned at its entry ring (it drapes according to its
+# orientation, drawn uniform on the sphere); the path is the fixed straight line through
+# the rest positions of the rings, from 0.15 m before the entry to past the exit.
 tube:
   <<: *base
   task: tube
@@ -51,8 +52,11 @@ tube:
     length_scale: 0.4
     linear_speed: 0.2
 
-# An arm enters the front of a jacket hanging from its shoulders and goes out of the
-# right sleeve; joints drawn within ~17 degrees of the rest pose.
+# An arm in front of a jacket hanging from its shoulders enters through the front opening
+# and goes out of the right sleeve; every joint drawn uniformly in +-0.15 rad (a 17 degree
+# range) around the rest pose, the shoulder translation in +-0.03 m. The shoulder's
+# translation range is large (it ends inside the jacket). Jacket cloth is stiffer in
+# bending than the T-shirt's, so the sleeves keep an angle instead of hanging straight.
 jacket:
   <<: *base
   task: jacket
@@ -75,8 +79,10 @@ jacket:
     length_scale: 0.2
     linear_speed: 0.2
 
-# A leg above shorts pinned open at the waistband: the toe goes in at the waistband and
-# out of the right leg; hip translation and ~6 degrees of every joint drawn.
+# A leg above shorts pinned open at four arcs of the waistband: the toe goes in at the
+# waistband and out of the right leg; hip translation drawn in +-0.03 m and every joint in
+# +-0.05 rad (about 6 degrees). The hip is centred over the right half of the waistband so
+# that the thigh clears the pinned arcs.
 shorts:
   <<: *base
   task: shorts
@@ -95,8 +101,11 @@ shorts:
     length_scale: 0.2
     linear_speed: 0.2
 
-# An arm starting inside a T-shirt pinned at its right shoulder goes up through the body
-# and out of the right sleeve; ~17 degrees around the rest pose, more at the elbow.
+# An arm starting inside a T-shirt pinned at its right shoulder (shoulder below the hem,
+# forearm and hand inside the body) goes up through the body and out of the right sleeve,
+# the one nearest the pinned shoulder. The route starts at the armhole because the hand
+# starts above the hem. Joints drawn in +-0.15 rad (a 17 degree range), the elbow in
+# +-0.3 rad; the shoulder translates at most 0.1 m sideways and 0.45 m up.
 tshirt:
   <<: *base
   task: tshirt
