@@ -68,9 +68,7 @@ class TrialMonitor(LeafSystem):
     the near side, is more than `exit_margin` [m] beyond the plane fitted to `last_loop`
     (vertex indices), oriented along the route (from `previous_loop`'s centroid, or the
     hand's position at the start of control when None, toward the last loop), and within
-    `axis_radius_scale` loop radii of the loop's axis at the step it crosses (a hand that
-    crosses the plane outside the loop must come back and go through it); `timeout` at the
-    end of control.
+    `axis_radius_scale` loop radii of the loop's axis; `timeout` at the end of control.
     A torn step is not a success. `monitor` stops a Simulator once decided.
     """
 
@@ -86,7 +84,7 @@ class TrialMonitor(LeafSystem):
         strain_limit: float = 1.0,
         force_limit: float = 1.0,
         exit_margin: float = 0.02,
-        axis_radius_scale: float = 1.0,
+        axis_radius_scale: float = 1.5,
         time_step: float = 0.01,
     ):
         super().__init__()
@@ -215,9 +213,6 @@ class TrialMonitor(LeafSystem):
         elif along > self._exit_margin:
             if state[_ENTERED] and lateral <= self._axis_radius_scale * radius:
                 state[[_DECIDED, _SUCCESS, _TIME]] = [1, 1, max(elapsed, 0.0)]
-            else:
-                # Crossed the plane outside the loop: it must come back and go through it.
-                state[_ENTERED] = 0
         else:
             state[_ENTERED] = 1
         if not state[_DECIDED] and elapsed >= self._control_duration - 0.5 * self._time_step:

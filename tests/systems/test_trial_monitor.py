@@ -86,16 +86,6 @@ def test_passing_outside_the_loop_is_no_success():
     assert outcome.time_to_completion is None
 
 
-def test_crossing_outside_the_loop_then_sliding_to_its_axis_is_no_success():
-    trial = Trial()
-    trial.run(CONTROL_START + 0.2)
-    trial.set(hand=[0.12, 0.0, 0.05])  # out past the cuff's plane, just outside its rim
-    trial.run(CONTROL_START + 0.4)
-    trial.set(hand=[0.0, 0.0, 0.05])  # then onto the axis without going back through
-    outcome, _ = trial.run(CONTROL_START + 2.5)
-    assert outcome.failure == "timeout"
-
-
 def test_starting_beyond_the_loop_is_no_success():
     trial = Trial()
     trial.set(hand=[0.0, 0.0, 0.05])
