@@ -303,8 +303,20 @@ def MakeDressingDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Dres
 
     meshcat_visualizer = cloth_visualizer = None
     if meshcat is not None:
-        params = MeshcatVisualizerParams(role=Role.kIllustration, prefix="limb")
+        # A translucent limb shows the haptic sensors along its medial axis.
+        params = MeshcatVisualizerParams(
+            role=Role.kIllustration,
+            prefix="limb",
+            enable_alpha_slider=True,
+            initial_alpha_slider_value=0.45,
+        )
         meshcat_visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+        # The garments hang below the world origin, where the ground grid would cut them.
+        meshcat.SetProperty("/Grid", "visible", False)
+        low, high = garment.vertices.min(axis=0), garment.vertices.max(axis=0)
+        centre = (low + high) / 2.0
+        size = float(np.max(high - low))
+        meshcat.SetCameraPose(centre + size * np.array([0.9, -1.6, 0.5]), centre)
         cloth_visualizer = builder.AddNamedSystem(
             "cloth_visualizer",
             ClothVisualizer(meshcat, garment.faces, num_sensors, num_vertices=num_vertices),
