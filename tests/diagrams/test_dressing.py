@@ -5,6 +5,7 @@ import shutil
 import subprocess
 
 import numpy as np
+import pydot
 import pytest
 from pydrake.systems.analysis import Simulator
 
@@ -41,10 +42,18 @@ def test_every_task_and_controller_builds_fully_connected(task, controller):
     assert np.all((lower <= handles.q_initial) & (handles.q_initial <= upper))
 
 
+def test_graphviz_string_parses_with_every_system():
+    # Parsed without the graphviz binaries, so this runs everywhere; rendering is below.
+    diagram, _ = MakeDressingDiagram(load_scenario("tshirt"))
+    dot = diagram.GetGraphvizString()
+    (graph,) = pydot.graph_from_dot_data(dot)
+    assert graph.get_type() == "digraph"
+    assert all(system.get_name() in dot for system in diagram.GetSystems())
+
+
 def test_graphviz_string_renders():
     diagram, _ = MakeDressingDiagram(load_scenario("tshirt"))
     dot = diagram.GetGraphvizString()
-    assert dot.lstrip().startswith("digraph") and "haptic_ik" in dot
     if shutil.which("dot") is None:
         pytest.skip("graphviz `dot` not installed")
     rendered = subprocess.run(["dot", "-Tsvg"], input=dot, capture_output=True, text=True)
