@@ -28,6 +28,7 @@ import torch
 import yaml
 from sb3_contrib import TRPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecMonitor
 
 from models.policy import FORMAT_VERSION, POLICY_FILE, SpherePolicy, policy_directory, weight_names
@@ -142,6 +143,8 @@ def build_model(config: TrainConfig) -> tuple[TRPO, BatchedFunnelVecEnv]:
         device="cpu",
         verbose=0,
     )
+    # No log output: sb3's default logger would leave an empty SB3-<date> folder in /tmp.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     return model, env
 
 
