@@ -55,6 +55,14 @@ def main(argv: list[str] | None = None) -> int:
         scenario.garment.route = []
         scenario.garment.pinned = []
 
+    try:
+        return _run(args, scenario)
+    except ScenarioError as error:  # a bad garment, limb or policy file found while building
+        print(f"build.py: error: {error}", file=sys.stderr)
+        return 2
+
+
+def _run(args, scenario) -> int:
     # Imported here so that `--help` and argument errors stay fast.
     from diagrams.dressing import MakeDressingDiagram
     from diagrams.trial import run_trial

@@ -39,6 +39,14 @@ def test_missing_garment_description_exits_2(capsys, tmp_path):
     assert "garment description not found" in capsys.readouterr().err
 
 
+def test_broken_garment_mesh_exits_2_with_the_reason(capsys, tmp_path):
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
+    (tmp_path / "broken.yaml").write_text("mesh: broken.obj\nscale: 1.0\n")
+    code = main(["--task", "tube", "--no-meshcat", "--garment", str(tmp_path / "broken.yaml")])
+    assert code == 2
+    assert "non-finite vertices" in capsys.readouterr().err
+
+
 def test_record_without_meshcat_is_refused(capsys, tmp_path):
     with pytest.raises(SystemExit) as exit_info:
         main(["--task", "tube", "--no-meshcat", "--record", str(tmp_path / "r.html")])
