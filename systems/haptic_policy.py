@@ -45,8 +45,8 @@ def sphere_policy_observations(
 class HapticSpherePolicy(LeafSystem):
     """Velocities of all sensors from one batched call of the sphere policy.
 
-    Input ports: `sensor_positions` (3S) [m], `haptic_forces` (3S) [-] (f / F_max, clamped
-    here to unit magnitude), `leading_target` (3) [m].
+    Input ports: `sensor_positions` (3S) [m], `haptic_forces` (3S) [-] (the cloth's force
+    on each sensor / F_max, clamped here to unit magnitude), `leading_target` (3) [m].
     Output port `sensor_velocities` (3S) [m/s]: `length_scale * policy.act(observations)`.
     `length_scale` [m] is the length on the limb of one funnel metre: offsets are divided by
     it on the way in and the policy's velocities multiplied by it on the way out.
