@@ -7,8 +7,11 @@ shorts pinned at their highest loop (collar, waistband), the jacket and the slee
 the vertices within 3 cm of their top; the generated ones of models/garments.py at their
 default pins), the garment settles under gravity from rest while an arm of three capsules
 (hand, forearm, upper arm; radii 3.5, 4 and 5 cm) pushes horizontally into it at 0.3 m/s,
-aimed at its centroid. Both implementations step the same scenario, interleaved step by
-step so that load on a shared machine hits both alike, on one core.
+aimed at its centroid. Both implementations step the same scenario on one core, taking
+turns in blocks of BLOCK_STEPS steps so that load on a shared machine hits both alike.
+(Turns of one step made every compiled step start with its ~1 MB of state evicted from
+the caches by the numpy step's temporaries, which no real use of the cloth does, and
+measured it 25-30% slower.)
 
 One JSON line per garment: vertices, substeps, milliseconds of CPU time (this thread's,
 i.e. one core) per simulated second and the real-time factor (simulated / CPU time) of
@@ -43,6 +46,7 @@ GENERATED = {
     "tshirt": garments.make_tshirt,
 }
 ARM_SPEED = 0.3  # [m/s]
+BLOCK_STEPS = 25
 # (distance of the segment's ends behind the tip [m], radius [m]): hand, forearm, upper arm.
 ARM = ((0.0, 0.1, 0.035), (0.1, 0.35, 0.04), (0.35, 0.65, 0.05))
 
@@ -84,16 +88,19 @@ def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
     steps = int(round(seconds / params.time_step))
     most_pairs = 0
     peak_push = 0.0
-    for step in range(steps):
-        capsules = arm_capsules(vertices, (step + 1) * params.time_step)
+    for block_start in range(0, steps, BLOCK_STEPS):
+        block = range(block_start, min(block_start + BLOCK_STEPS, steps))
         for backend, stepper in steppers.items():
-            start_cpu, start_wall = time.thread_time(), time.perf_counter()
-            stepper.step(capsules)
-            cpu[backend] += time.thread_time() - start_cpu
-            wall[backend] += time.perf_counter() - start_wall
-        most_pairs = max(most_pairs, steppers["numba"].num_self_collision_pairs)
-        push = np.linalg.norm(steppers["numba"].contact_forces.sum(axis=0))
-        peak_push = max(peak_push, float(push))
+            for step in block:
+                capsules = arm_capsules(vertices, (step + 1) * params.time_step)
+                start_cpu, start_wall = time.thread_time(), time.perf_counter()
+                stepper.step(capsules)
+                cpu[backend] += time.thread_time() - start_cpu
+                wall[backend] += time.perf_counter() - start_wall
+                if backend == "numba":
+                    most_pairs = max(most_pairs, stepper.num_self_collision_pairs)
+                    push = np.linalg.norm(stepper.contact_forces.sum(axis=0))
+                    peak_push = max(peak_push, float(push))
     simulated = steps * params.time_step
     compiled = steppers["numba"]
     result = {

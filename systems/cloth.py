@@ -42,6 +42,11 @@ class ClothParams:
         stretch_compliance: [m/N] XPBD compliance of the edge constraints (0 = inextensible
             up to solver convergence).
         bending_compliance: [m/N] XPBD compliance of the cross-edge bending constraints.
+        max_bending_interval: soft bending constraints are solved in every k-th substep
+            only, with the impulse of k substeps, k at most this (1 = every substep; see
+            `cloth_kernels.soft_bending_interval`). 2 makes the T-shirt step 10-15% faster
+            and leaves its hanging strain and shape within noise; a jacket's stiffer
+            bending (1e-2 m/N) keeps k = 1.
         damping: [1/s] velocity decay rate applied to every free particle.
         friction: Coulomb friction coefficient between cloth and capsules [-].
         thickness: [m] gap kept between particles and capsule surfaces.
@@ -63,6 +68,7 @@ class ClothParams:
     substeps: int = 10
     stretch_compliance: float = 0.0
     bending_compliance: float = 1.0
+    max_bending_interval: int = 2
     damping: float = 1.0
     friction: float = 0.2
     thickness: float = 0.005
@@ -78,6 +84,7 @@ class ClothParams:
             (self.substeps >= 1, "substeps must be >= 1"),
             (self.stretch_compliance >= 0, "stretch_compliance must be >= 0"),
             (self.bending_compliance >= 0, "bending_compliance must be >= 0"),
+            (self.max_bending_interval >= 1, "max_bending_interval must be >= 1"),
             (self.damping >= 0, "damping must be >= 0"),
             (self.friction >= 0, "friction must be >= 0"),
             (self.thickness >= 0, "thickness must be >= 0"),
@@ -122,12 +129,15 @@ def _frozen(positions: np.ndarray, velocities: np.ndarray) -> ClothStepResult:
 
 
 def prepare_constraints(topology: ClothTopology, params: ClothParams) -> SubstepConstraints:
-    """The constraint sweep of `topology` for the substep and compliances of `params`."""
+    """The constraint sweep of `topology` for the substep, compliances and bending interval
+    of `params`."""
     return substep_constraints(
         topology,
         params.time_step / params.substeps,
         params.stretch_compliance,
         params.bending_compliance,
+        params.substeps,
+        params.max_bending_interval,
     )
 
 
@@ -175,9 +185,11 @@ def advance_cloth(
     state = (new_positions, new_velocities, forces, topology.mass, topology.inverse_mass)
     substep = params.time_step / params.substeps
     compliances = (float(params.stretch_compliance), float(params.bending_compliance))
+    if constraints is None or not constraints.matches(
+        substep, params.substeps, *compliances, params.max_bending_interval
+    ):
+        constraints = prepare_constraints(topology, params)
     if backend == "numba":
-        if constraints is None or not constraints.matches(substep, *compliances):
-            constraints = prepare_constraints(topology, params)
         step = step_cloth
         solver_arrays = (
             constraints.con_i,
@@ -185,8 +197,10 @@ def advance_cloth(
             constraints.rest,
             constraints.share_i,
             constraints.share_j,
+            constraints.num_bending,
+            constraints.bending_interval,
         )
-        compliances = ()  # already in the shares
+        solver_settings = ()  # in the shares
     else:
         step = step_cloth_reference
         solver_arrays = (
@@ -199,6 +213,7 @@ def advance_cloth(
             topology.bending_rest,
             topology.bending_colour_offsets,
         )
+        solver_settings = (*compliances, constraints.bending_interval)
     num_pairs = step(
         *state,
         *solver_arrays,
@@ -214,7 +229,7 @@ def advance_cloth(
         GRAVITY,
         float(params.time_step),
         int(params.substeps),
-        *compliances,
+        *solver_settings,
         float(params.damping),
         float(params.friction),
         float(params.thickness),

@@ -8,7 +8,9 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
 2. free particles: `v += g h`, `v *= exp(-damping h)`, `x += v h`;
 3. bending: distance constraints between the two opposite vertices of every pair of
    adjacent triangles (they also resist shear), XPBD with lambda starting at 0,
-   `dlambda = -C / (w_i + w_j + alpha_bend / h^2)`;
+   `dlambda = -C / (w_i + w_j + alpha_bend / (k h^2))`, solved in every k-th substep
+   only (k = 1 unless the bending is soft enough, see `soft_bending_interval`; the k in
+   the compliance keeps the impulse that of k substeps);
 4. stretch: the same on the mesh edges with `alpha_stretch`. Bending and stretch
    constraints are each sorted by graph colour (constraints of one colour share no
    particle), which fixes the Gauss-Seidel order, keeps consecutive updates independent
@@ -57,6 +59,9 @@ from scipy.sparse.csgraph import dijkstra
 _MAX_COLOURS = 64
 # Self-collision ignores pairs closer than this many collision distances in the rest mesh.
 SELF_COLLISION_EXCLUSION = 3.0
+# Largest (bending interval x substep x angular frequency of the stiffest bending
+# constraint) at which bending is solved less often than every substep.
+SOFT_BENDING_LIMIT = 1.0
 # The self-collision grid grows its cells so that it never has more cells than this many
 # per particle (a cloth spread over a large volume).
 _MAX_CELLS_PER_PARTICLE = 16
@@ -264,9 +269,12 @@ class SubstepConstraints:
             the hot loop).
         rest: (M,) [m] rest lengths.
         share_i, share_j: (M,) [-] `w_i / (w_i + w_j + alpha / h^2)` and the same for j, the
-            part of the correction each end takes (0 where both ends are pinned).
-        substep, stretch_compliance, bending_compliance: [s], [m/N], [m/N] what the shares
-            were computed for.
+            part of the correction each end takes (0 where both ends are pinned); for the
+            bending constraints `alpha_bend / (k h^2)` (see `substep_constraints`).
+        num_bending: the first `num_bending` constraints are the bending ones.
+        bending_interval: k, the bending constraints are solved in substeps 0, k, 2k, ...
+        substep, substeps, stretch_compliance, bending_compliance, max_bending_interval:
+            [s], [-], [m/N], [m/N], [-] what the shares were computed for.
     """
 
     con_i: np.ndarray
@@ -274,29 +282,87 @@ class SubstepConstraints:
     rest: np.ndarray
     share_i: np.ndarray
     share_j: np.ndarray
+    num_bending: int
+    bending_interval: int
     substep: float
+    substeps: int
     stretch_compliance: float
     bending_compliance: float
+    max_bending_interval: int
 
-    def matches(self, substep: float, stretch_compliance: float, bending_compliance: float):
-        """Whether the shares are those of this substep [s] and these compliances [m/N]."""
+    def matches(
+        self,
+        substep: float,
+        substeps: int,
+        stretch_compliance: float,
+        bending_compliance: float,
+        max_bending_interval: int,
+    ) -> bool:
+        """Whether the shares are those of `substeps` substeps of `substep` [s], these
+        compliances [m/N] and this largest bending interval."""
         return (
             self.substep == substep
+            and self.substeps == substeps
             and self.stretch_compliance == stretch_compliance
             and self.bending_compliance == bending_compliance
+            and self.max_bending_interval == max_bending_interval
         )
 
 
+def soft_bending_interval(
+    topology: ClothTopology,
+    substep: float,
+    bending_compliance: float,
+    substeps: int,
+    max_interval: int,
+) -> int:
+    """The largest k <= `max_interval` dividing `substeps` for which the bending constraints
+    can be solved once every k substeps of `substep` [s]: k h times the angular frequency
+    `sqrt((w_i + w_j) / alpha_bend)` [1/s] of the stiffest bending constraint stays within
+    `SOFT_BENDING_LIMIT`. Beyond it the once-every-k impulse no longer approximates k small
+    ones (a jacket's bending at 1e-2 m/N gains energy at k = 2); 1 for rigid bending."""
+    if max_interval < 1:
+        raise ValueError(f"max_interval must be >= 1, got {max_interval}")
+    if bending_compliance <= 0 or topology.bending_i.shape[0] == 0:
+        return 1
+    inverse_mass = topology.inverse_mass
+    stiffest = np.max(inverse_mass[topology.bending_i] + inverse_mass[topology.bending_j])
+    frequency = np.sqrt(stiffest / bending_compliance)
+    for k in range(min(max_interval, substeps), 1, -1):
+        if substeps % k == 0 and frequency * k * substep <= SOFT_BENDING_LIMIT:
+            return k
+    return 1
+
+
 def substep_constraints(
-    topology: ClothTopology, substep: float, stretch_compliance: float, bending_compliance: float
+    topology: ClothTopology,
+    substep: float,
+    stretch_compliance: float,
+    bending_compliance: float,
+    substeps: int = 1,
+    max_bending_interval: int = 1,
 ) -> SubstepConstraints:
     """Precompute the constraint sweep of `topology` for substeps of `substep` [s] and the
-    compliances [m/N] (computed once per simulator rather than once per step)."""
+    compliances [m/N] (computed once per simulator rather than once per step), with the
+    bending constraints solved once every `soft_bending_interval` substeps.
+
+    A bending constraint solved once every k substeps must deliver the impulse of k
+    substeps in one: its shares use `alpha_bend / (k h^2)` (in the soft limit the
+    correction is then k times that of one substep, and so is the velocity change
+    `correction / h`). With `alpha_bend / (k h)^2`, the impulse would be k times too large
+    and pump energy into the cloth.
+    """
     if topology.num_particles > np.iinfo(np.uint32).max:
         raise ValueError(f"at most {np.iinfo(np.uint32).max} particles")
+    interval = soft_bending_interval(
+        topology, substep, bending_compliance, substeps, max_bending_interval
+    )
     inverse_mass = topology.inverse_mass
     bending = _correction_weights(
-        inverse_mass, topology.bending_i, topology.bending_j, bending_compliance / substep**2
+        inverse_mass,
+        topology.bending_i,
+        topology.bending_j,
+        bending_compliance / (interval * substep**2),
     )
     stretch = _correction_weights(
         inverse_mass, topology.stretch_i, topology.stretch_j, stretch_compliance / substep**2
@@ -307,9 +373,13 @@ def substep_constraints(
         rest=np.concatenate([topology.bending_rest, topology.stretch_rest]),
         share_i=np.concatenate([bending[0], stretch[0]]),
         share_j=np.concatenate([bending[1], stretch[1]]),
+        num_bending=int(topology.bending_i.shape[0]),
+        bending_interval=interval,
         substep=float(substep),
+        substeps=int(substeps),
         stretch_compliance=float(stretch_compliance),
         bending_compliance=float(bending_compliance),
+        max_bending_interval=int(max_bending_interval),
     )
 
 
@@ -482,11 +552,11 @@ def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
 # Approximate reciprocals and square roots change results at round-off level and make
 # this, the hot loop, two to three times faster.
 @njit(cache=True, fastmath={"arcp", "afn", "contract"})
-def _solve_distance_constraints(positions, con_i, con_j, rest, share_i, share_j):
-    """One Gauss-Seidel sweep of XPBD distance constraints with lambda starting at 0:
-    each end moves by its share of `(rest - length)` along the constraint. Both ends are
+def _solve_distance_constraints(positions, con_i, con_j, rest, share_i, share_j, first):
+    """One Gauss-Seidel sweep of XPBD distance constraints `first:` with lambda starting at
+    0: each end moves by its share of `(rest - length)` along the constraint. Both ends are
     read into locals first (i != j, so the stores cannot alias the loads)."""
-    for c in range(con_i.shape[0]):
+    for c in range(first, con_i.shape[0]):
         i = con_i[c]
         j = con_j[c]
         xi, yi, zi = positions[i, 0], positions[i, 1], positions[i, 2]
@@ -754,6 +824,8 @@ def step_cloth(
     con_rest: np.ndarray,
     share_i: np.ndarray,
     share_j: np.ndarray,
+    num_bending: int,
+    bending_interval: int,
     tether_particle: np.ndarray,
     tether_anchor: np.ndarray,
     tether_length: np.ndarray,
@@ -778,8 +850,11 @@ def step_cloth(
         contact_forces: (N, 3) [N] output, the mean force the capsules exert on each
             particle during the step.
         mass, inverse_mass, tether_*: from `ClothTopology`.
-        con_i, con_j, con_rest, share_i, share_j: the `SubstepConstraints` of the topology
-            for substeps of `dt / substeps` (and the compliances of the cloth).
+        con_i, con_j, con_rest, share_i, share_j, num_bending: the `SubstepConstraints` of
+            the topology for substeps of `dt / substeps`, the compliances of the cloth and
+            `bending_interval`.
+        bending_interval: the bending constraints (the first `num_bending`) are solved in
+            substeps 0, k, 2k, ... of the step; `substeps` must be a multiple of it.
         pinned_indices: (P,) int64; pin_start, pin_end: (P, 3) [m] their targets at the
             start and end of the step.
         capsules_start, capsules_end: (K, 7) capsules at the start and end of the step.
@@ -825,7 +900,8 @@ def step_cloth(
             for d in range(3):
                 positions[i, d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
 
-        _solve_distance_constraints(positions, con_i, con_j, con_rest, share_i, share_j)
+        first = 0 if sub % bending_interval == 0 else num_bending
+        _solve_distance_constraints(positions, con_i, con_j, con_rest, share_i, share_j, first)
         _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
             _separate_pairs(positions, inverse_mass, pairs, self_collision_distance, shift, count)

@@ -161,6 +161,7 @@ def step_cloth_reference(
     substeps: int,
     stretch_compliance: float,
     bending_compliance: float,
+    bending_interval: int,
     damping: float,
     friction: float,
     thickness: float,
@@ -168,7 +169,8 @@ def step_cloth_reference(
 ) -> int:
     """Same units and result as `cloth_kernels.step_cloth`; in place of its
     `SubstepConstraints` arrays it takes the stretch and bending constraints of the
-    `ClothTopology` with their colour offsets, and the compliances [m/N]."""
+    `ClothTopology` with their colour offsets, the compliances [m/N] and the bending
+    interval [substeps]."""
     h = dt / substeps
     decay = np.exp(-damping * h)
     free = np.flatnonzero(inverse_mass > 0.0)
@@ -190,7 +192,9 @@ def step_cloth_reference(
         velocities[free] = (velocities[free] + gravity * h) * decay
         positions[free] += velocities[free] * h
         positions[pinned_indices] = (1.0 - fraction) * pin_start + fraction * pin_end
-        _solve_distance_constraints(positions, bending, bending_compliance / (h * h))
+        if sub % bending_interval == 0:
+            alpha_bend = bending_compliance / (bending_interval * h * h)
+            _solve_distance_constraints(positions, bending, alpha_bend)
         _solve_distance_constraints(positions, stretch, stretch_compliance / (h * h))
         _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:

@@ -236,12 +236,19 @@ def test_without_self_collision_the_layers_pass_through_each_other():
     assert np.any(height_above_lower_layer(lower, upper) < 0.0)
 
 
-def test_numba_kernel_matches_numpy_reference():
-    params = ClothParams(friction=0.6, self_collision=True, self_collision_distance=0.012)
+@pytest.mark.parametrize("max_bending_interval", [1, 2])
+def test_numba_kernel_matches_numpy_reference(max_bending_interval):
+    params = ClothParams(
+        friction=0.6,
+        self_collision=True,
+        self_collision_distance=0.012,
+        max_bending_interval=max_bending_interval,
+    )
     vertices, faces = make_sheet(15, 15, 0.02, origin=(-0.14, 0.0, 0.5), vertical=True)
     pins = np.arange(15)
     compiled = ClothStepper(vertices, faces, pins, params, backend="numba")
     reference = ClothStepper(vertices, faces, pins, params, backend="numpy")
+    assert compiled._constraints.bending_interval == max_bending_interval
     for step in range(40):
         y = -0.06 + 0.004 * step
         capsules = np.concatenate(
@@ -258,6 +265,40 @@ def test_numba_kernel_matches_numpy_reference():
     np.testing.assert_allclose(compiled.positions, reference.positions, atol=1e-9)
     np.testing.assert_allclose(compiled.velocities, reference.velocities, atol=1e-6)
     np.testing.assert_allclose(compiled.contact_forces, reference.contact_forces, atol=1e-6)
+
+
+def folded_triangle_pair(params: ClothParams) -> ClothStepper:
+    """Two triangles sharing an edge, at rest flat, folded to 70% of the rest distance of
+    their opposite vertices (2 and 3): only the bending constraint pulls on them."""
+    flat = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.01, 0.02, 0.0], [0.01, -0.02, 0.0]])
+    dut = ClothStepper(flat, np.array([[0, 1, 2], [1, 0, 3]]), [], params)
+    dut.positions[2] = [0.01, 0.014, 0.014]
+    dut.positions[3] = [0.01, -0.014, 0.014]
+    return dut
+
+
+def test_bending_solved_every_kth_substep_gives_the_impulse_of_k_substeps():
+    opening_speeds = []
+    for max_interval in (1, 5):
+        params = ClothParams(
+            bending_compliance=30.0,
+            damping=0.0,
+            self_collision=False,
+            max_bending_interval=max_interval,
+        )
+        dut = folded_triangle_pair(params)
+        assert dut._constraints.bending_interval == max_interval
+        dut.step(NO_CAPSULES)
+        opening_speeds.append(dut.velocities[2, 1] - dut.velocities[3, 1])
+    assert opening_speeds[0] > 0.1
+    # Solved once every 5 substeps with the compliance divided by 5, not by 25 (which would
+    # give 5 times the impulse).
+    np.testing.assert_allclose(opening_speeds[1], opening_speeds[0], rtol=0.03)
+
+
+def test_stiff_bending_is_solved_every_substep():
+    params = ClothParams(bending_compliance=0.01, max_bending_interval=5)
+    assert folded_triangle_pair(params)._constraints.bending_interval == 1
 
 
 def test_constraints_prepared_for_other_params_are_recomputed():
@@ -303,6 +344,8 @@ def test_bad_params_are_rejected_clearly():
     vertices, faces = make_sheet(3, 3, 0.1)
     with pytest.raises(ValueError, match="substeps"):
         ClothStepper(vertices, faces, [], ClothParams(substeps=0))
+    with pytest.raises(ValueError, match="max_bending_interval"):
+        ClothStepper(vertices, faces, [], ClothParams(max_bending_interval=0))
 
 
 def test_a_capsule_placed_into_the_cloth_pushes_it_out_without_flinging_it():
