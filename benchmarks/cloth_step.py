@@ -13,11 +13,14 @@ turns in blocks of BLOCK_STEPS steps so that load on a shared machine hits both 
 the caches by the numpy step's temporaries, which no real use of the cloth does, and
 measured it 25-30% slower.)
 
-One JSON line per garment: vertices, substeps, milliseconds of CPU time (this thread's,
+The scenario runs `--repeats` times (3) from rest. One JSON line per garment: vertices,
+substeps, the bending interval the solver chose, milliseconds of CPU time (this thread's,
 i.e. one core) per simulated second and the real-time factor (simulated / CPU time) of
-each, their ratio, the real-time factor by wall-clock time (lower where other processes
-share the core), and peak_arm_force_n, the largest total force the arm exerted on the
-cloth in a step (whether it pushed into it).
+each backend in its fastest run (on this shared virtual machine the same run varies by up
+to 25% from one minute to the next; the fastest is the least disturbed), the median over
+the runs, their ratio, the real-time factor by wall-clock time (lower where other
+processes share the core), and peak_arm_force_n, the largest total force the arm exerted
+on the cloth in a step (whether it pushed into it).
 """
 
 import os
@@ -75,19 +78,20 @@ def arm_capsules(vertices: np.ndarray, time_s: float) -> np.ndarray:
     return np.array([[*(tip - near * back), *(tip - far * back), r] for near, far, r in ARM])
 
 
-def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
-    vertices, faces, pinned = load(name)
+def simulate(
+    vertices: np.ndarray, faces: np.ndarray, pinned: np.ndarray, params: ClothParams, seconds: float
+) -> tuple[dict, dict, dict]:
+    """One run of the scenario by both backends from rest: CPU seconds and wall seconds by
+    backend, and what the compiled cloth did (its final stepper, most self-collision pairs
+    in a step, largest total arm force [N])."""
     steppers = {
         backend: ClothStepper(vertices, faces, pinned, params, backend=backend)
         for backend in ("numba", "numpy")
     }
-    # Compile (or load the cached compilation) outside the timing.
-    ClothStepper(vertices, faces, pinned, params).step(arm_capsules(vertices, 0.0))
     cpu = dict.fromkeys(steppers, 0.0)
     wall = dict.fromkeys(steppers, 0.0)
     steps = int(round(seconds / params.time_step))
-    most_pairs = 0
-    peak_push = 0.0
+    observed = {"stepper": steppers["numba"], "most_pairs": 0, "peak_push": 0.0}
     for block_start in range(0, steps, BLOCK_STEPS):
         block = range(block_start, min(block_start + BLOCK_STEPS, steps))
         for backend, stepper in steppers.items():
@@ -98,11 +102,21 @@ def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
                 cpu[backend] += time.thread_time() - start_cpu
                 wall[backend] += time.perf_counter() - start_wall
                 if backend == "numba":
-                    most_pairs = max(most_pairs, stepper.num_self_collision_pairs)
-                    push = np.linalg.norm(stepper.contact_forces.sum(axis=0))
-                    peak_push = max(peak_push, float(push))
+                    pairs = stepper.num_self_collision_pairs
+                    push = float(np.linalg.norm(stepper.contact_forces.sum(axis=0)))
+                    observed["most_pairs"] = max(observed["most_pairs"], pairs)
+                    observed["peak_push"] = max(observed["peak_push"], push)
+    return cpu, wall, observed
+
+
+def benchmark(name: str, params: ClothParams, seconds: float, repeats: int) -> dict:
+    vertices, faces, pinned = load(name)
+    # Compile (or load the cached compilation) outside the timing.
+    ClothStepper(vertices, faces, pinned, params).step(arm_capsules(vertices, 0.0))
+    runs = [simulate(vertices, faces, pinned, params, seconds) for _ in range(repeats)]
+    steps = int(round(seconds / params.time_step))
     simulated = steps * params.time_step
-    compiled = steppers["numba"]
+    compiled = runs[0][2]["stepper"]
     result = {
         "benchmark": "cloth_step",
         "garment": name,
@@ -110,19 +124,26 @@ def benchmark(name: str, params: ClothParams, seconds: float) -> dict:
         "faces": int(faces.shape[0]),
         "pinned": int(len(pinned)),
         "substeps": params.substeps,
+        "bending_interval": compiled._constraints.bending_interval,
         "self_collision": params.self_collision,
         "capsules": len(ARM),
         "simulated_s": simulated,
+        "repeats": repeats,
         "status": "ok" if compiled.status == STATUS_OK else "unstable",
         "max_edge_strain": round(compiled.max_edge_strain(), 4),
-        "max_self_collision_pairs": most_pairs,
-        "peak_arm_force_n": round(peak_push, 3),
+        "max_self_collision_pairs": runs[0][2]["most_pairs"],
+        "peak_arm_force_n": round(runs[0][2]["peak_push"], 3),
     }
-    for backend in steppers:
-        result[f"{backend}_ms_per_sim_s"] = round(1e3 * cpu[backend] / simulated, 1)
-        result[f"{backend}_real_time_factor"] = round(simulated / cpu[backend], 2)
-        result[f"{backend}_wall_real_time_factor"] = round(simulated / wall[backend], 2)
-    result["numba_speedup"] = round(cpu["numpy"] / cpu["numba"], 1)
+    for backend in ("numba", "numpy"):
+        cpu = sorted(run[0][backend] for run in runs)
+        wall = min(run[1][backend] for run in runs)
+        result[f"{backend}_ms_per_sim_s"] = round(1e3 * cpu[0] / simulated, 1)
+        result[f"{backend}_real_time_factor"] = round(simulated / cpu[0], 2)
+        result[f"{backend}_median_real_time_factor"] = round(simulated / float(np.median(cpu)), 2)
+        result[f"{backend}_wall_real_time_factor"] = round(simulated / wall, 2)
+    result["numba_speedup"] = round(
+        result["numba_real_time_factor"] / result["numpy_real_time_factor"], 1
+    )
     return result
 
 
@@ -132,17 +153,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
     parser.add_argument("--substeps", type=int, default=ClothParams().substeps)
     parser.add_argument("--no-self-collision", action="store_true")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="runs of the scenario; the fastest is reported"
+    )
     args = parser.parse_args(argv)
     unknown = [name for name in args.garments if name not in (*REAL, *GENERATED)]
     if unknown:
         parser.error(f"unknown garments {unknown}; choose from {[*REAL, *GENERATED]}")
-    if args.seconds <= 0 or args.substeps < 1:
-        parser.error("--seconds must be > 0 and --substeps >= 1")
+    if args.seconds <= 0 or args.substeps < 1 or args.repeats < 1:
+        parser.error("--seconds must be > 0, --substeps and --repeats >= 1")
     if not SHARED_GARMENTS.is_dir() and any(name in REAL for name in args.garments):
         parser.error(f"the real garments are not at {SHARED_GARMENTS}")
     params = ClothParams(substeps=args.substeps, self_collision=not args.no_self_collision)
     for name in args.garments:
-        print(json.dumps(benchmark(name, params, args.seconds)), flush=True)
+        print(json.dumps(benchmark(name, params, args.seconds, args.repeats)), flush=True)
     return 0
 
 
