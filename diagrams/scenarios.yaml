@@ -34,16 +34,23 @@ _base: &base
 # A sphere through a cloth tube pinned at its entry ring (it drapes according to its
 # orientation, drawn uniform on the sphere); the path is the fixed straight line through
 # the rest positions of the rings, from 0.15 m before the entry to past the exit.
+# The tube's cloth takes 20 substeps: at 10 it stretched like rubber where the sphere
+# pushed it (edges at +44% under a 1.6 N push, more than a hundred edges past +10%), so
+# it tore by strain while the sensors felt a third of F_max; at 20 the same pushes raise
+# the force instead, which the sensors feel.
 tube:
   <<: *base
   task: tube
-  f_max: 4.55  # calibrate.py --seeds 3
+  f_max: 7.31  # calibrate.py --seeds 3 (no calibration trial tore, up to 8x speed)
   limb:
     model: sphere
     sensor_spacing: 0.05
   garment:
     generator: tube
     random_orientation: true
+  cloth: &tube_cloth
+    <<: *cloth
+    substeps: 20
   control:
     <<: *control
     straight_path: true
@@ -109,7 +116,7 @@ shorts:
 tshirt:
   <<: *base
   task: tshirt
-  f_max: 1.74  # calibrate.py --seeds 3
+  f_max: 1.87  # calibrate.py --seeds 3
   limb:
     model: arm
     base_translation: [0.02, 0.0, -1.1]
@@ -132,7 +139,8 @@ tshirt:
 upper_body:
   <<: *base
   task: upper_body
-  f_max: 1.35  # calibrate.py --seeds 3
+  f_max: 4.24  # calibrate.py --seeds 3
+  cloth: *tube_cloth
   limb:
     model: upper_body
     leading_body: right_hand
