@@ -41,7 +41,7 @@ _base: &base
 tube:
   <<: *base
   task: tube
-  f_max: 7.31  # calibrate.py --seeds 3 (no calibration trial tore, up to 8x speed)
+  f_max: 6.04  # calibrate.py --seeds 3
   limb:
     model: sphere
     sensor_spacing: 0.05
@@ -116,7 +116,7 @@ shorts:
 tshirt:
   <<: *base
   task: tshirt
-  f_max: 1.87  # calibrate.py --seeds 3
+  f_max: 1.74  # calibrate.py --seeds 3
   limb:
     model: arm
     base_translation: [0.02, 0.0, -1.1]
@@ -139,7 +139,7 @@ tshirt:
 upper_body:
   <<: *base
   task: upper_body
-  f_max: 4.24  # calibrate.py --seeds 3
+  f_max: 4.98  # calibrate.py --seeds 3
   cloth: *tube_cloth
   limb:
     model: upper_body

@@ -44,11 +44,13 @@ class ClothParams:
         bending_compliance: [m/N] XPBD compliance of the cross-edge bending constraints.
         max_bending_interval: soft bending constraints are solved in every k-th substep
             only, with the impulse of k substeps, k at most this (1 = every substep; see
-            `cloth_kernels.soft_bending_interval`). 2 makes the T-shirt step 10-15% faster;
-            under the benchmark's arm push its per-step largest, 99.9th and 99th
-            percentile edge strains average 0.161, 0.100 and 0.052 (0.164, 0.099, 0.052
-            with 1). A jacket's stiffer bending (1e-2 m/N) keeps k = 1: at k = 2 its
-            swing kept 6 times the kinetic energy after 3 s.
+            `cloth_kernels.soft_bending_interval`). 2 makes the T-shirt step 10-15% faster
+            and under the benchmark's arm push leaves its per-step largest, 99.9th and
+            99th percentile edge strains as they are (0.161, 0.100, 0.052 against 0.164,
+            0.099, 0.052), but it is off by default: with it, the proposed controller
+            stalled in 7 of 43 T-shirt trials of Table I that succeed with 1. A jacket's
+            stiffer bending (1e-2 m/N) keeps k = 1 anyway: at k = 2 its swing kept 6
+            times the kinetic energy after 3 s.
         damping: [1/s] velocity decay rate applied to every free particle.
         friction: Coulomb friction coefficient between cloth and capsules [-].
         thickness: [m] gap kept between particles and capsule surfaces.
@@ -61,8 +63,7 @@ class ClothParams:
     The defaults were chosen on the paper author's T-shirt (2,671 vertices, scaled 1.4)
     hanging from its collar: 10 substeps keep its largest edge strain near 13% after 2 s,
     99% of the edges under 4% and the median under 0.1% (6 substeps: 27% and 8%; 14: 14%
-    and 2.5%; bending every other substep: 15% and 4.3% after 3 s); the shorts hanging
-    from their waistband stay under 3%;
+    and 2.5%); the shorts hanging from their waistband stay under 3%;
     bending compliance 1 m/N lets the sleeves droop like cotton (0.01 holds them out like
     card); damping 1/s settles the swing within about 2 s.
     """
@@ -71,7 +72,7 @@ class ClothParams:
     substeps: int = 10
     stretch_compliance: float = 0.0
     bending_compliance: float = 1.0
-    max_bending_interval: int = 2
+    max_bending_interval: int = 1
     damping: float = 1.0
     friction: float = 0.2
     thickness: float = 0.005
