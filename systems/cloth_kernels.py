@@ -9,8 +9,9 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
 3. bending: distance constraints between the two opposite vertices of every pair of
    adjacent triangles (they also resist shear), XPBD with lambda starting at 0,
    `dlambda = -C / (w_i + w_j + alpha_bend / (k h^2))`, solved in every k-th substep
-   only (k = 1 unless the bending is soft enough, see `soft_bending_interval`; the k in
-   the compliance keeps the impulse that of k substeps);
+   only (k = 1, every substep, by default; a larger k is allowed only for soft bending,
+   see `soft_bending_interval`; the k in the compliance keeps the impulse that of k
+   substeps);
 4. stretch: the same on the mesh edges with `alpha_stretch`. Bending and stretch
    constraints are each sorted by graph colour (constraints of one colour share no
    particle), which fixes the Gauss-Seidel order, keeps consecutive updates independent
