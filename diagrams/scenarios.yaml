@@ -6,9 +6,9 @@
 # settled garments peak at 0.04-0.3 near their pins), or a sensor's force above F_max.
 # F_max [N] per task: measured with `python diagrams/calibrate.py --task <task> --seeds 3`
 # (see that module: the largest sensor force the garment bore before tearing while the
-# haptics-blind linear controller drove the limb along the path at 1, 2 and 3 times its
+# haptics-blind linear controller drove the limb along the path at 1, 2, 4 and 8 times its
 # speed, each seed's ramp stopping at its first tear; seeds 0-2). Rerun it after changing
-# a task's limb, garment or path.
+# a task's limb, garment, path or cloth settings.
 
 _base: &base
   controller: haptic
