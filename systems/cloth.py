@@ -48,9 +48,11 @@ class ClothParams:
             and under the benchmark's arm push leaves its per-step largest, 99.9th and
             99th percentile edge strains as they are (0.161, 0.100, 0.052 against 0.164,
             0.099, 0.052), but it is off by default: with it, the proposed controller
-            stalled in 7 of 43 T-shirt trials of Table I that succeed with 1. A jacket's
-            stiffer bending (1e-2 m/N) keeps k = 1 anyway: at k = 2 its swing kept 6
-            times the kinetic energy after 3 s.
+            stalled in 7 of 43 T-shirt trials of Table I that succeed with 1. The stalls
+            follow the damping (k = 2 leaves the cloth less damped): at k = 2 with
+            damping 2 all 7 pass, at k = 1 with damping 0.5 six of them stall. A
+            jacket's stiffer bending (1e-2 m/N) keeps k = 1 anyway: at k = 2 its swing
+            kept 6 times the kinetic energy after 3 s.
         damping: [1/s] velocity decay rate applied to every free particle.
         friction: Coulomb friction coefficient between cloth and capsules [-].
         thickness: [m] gap kept between particles and capsule surfaces.
