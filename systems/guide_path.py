@@ -23,6 +23,17 @@ def loop_centroid(vertex_positions: np.ndarray, loop: np.ndarray) -> np.ndarray:
     return vertex_positions[loop].mean(axis=0)
 
 
+def checked_loop(loop, num_vertices: int, name: str) -> np.ndarray:
+    """`loop` as an int64 array of at least 3 indices into `num_vertices` vertices; a
+    `ValueError` naming `name` otherwise."""
+    loop = np.asarray(loop, dtype=np.int64)
+    if loop.ndim != 1 or loop.size < 3:
+        raise ValueError(f"{name} needs at least 3 vertex indices")
+    if loop.min() < 0 or loop.max() >= num_vertices:
+        raise ValueError(f"{name} indexes outside the {num_vertices} vertices")
+    return loop
+
+
 def fit_loop_plane(points: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroid (3,) [m] and unit normal (3,) of the least-squares plane through `points`
     (n >= 3, 3) [m], the normal oriented to have a non-negative component along
@@ -141,12 +152,10 @@ class GuidePath(LeafSystem):
         if route_loops is not None:
             if not route_loops:
                 raise ValueError("route_loops is empty")
-            self._route_loops = [np.asarray(loop, dtype=np.int64) for loop in route_loops]
-            for loop in self._route_loops:
-                if loop.ndim != 1 or loop.size < 3:
-                    raise ValueError("every route loop needs at least 3 vertex indices")
-                if loop.min() < 0 or loop.max() >= num_vertices:
-                    raise ValueError(f"a route loop indexes outside the {num_vertices} vertices")
+            self._route_loops = [
+                checked_loop(loop, num_vertices, f"route loop {k}")
+                for k, loop in enumerate(route_loops)
+            ]
             self._fixed_points = None
         else:
             self._fixed_points = np.asarray(fixed_points, dtype=float)

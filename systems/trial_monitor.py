@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from systems.guide_path import fit_loop_plane
+from systems.guide_path import checked_loop, fit_loop_plane
 
 FAILURES = ("torn", "timeout", "unstable")
 
@@ -88,11 +88,11 @@ class TrialMonitor(LeafSystem):
         time_step: float = 0.01,
     ):
         super().__init__()
-        self._last_loop = self._checked_loop(last_loop, num_vertices, "last_loop")
+        self._last_loop = checked_loop(last_loop, num_vertices, "last_loop")
         self._previous_loop = (
             None
             if previous_loop is None
-            else self._checked_loop(previous_loop, num_vertices, "previous_loop")
+            else checked_loop(previous_loop, num_vertices, "previous_loop")
         )
         if not (control_duration > 0 and strain_limit > 0 and force_limit > 0 and time_step > 0):
             raise ValueError(
@@ -127,15 +127,6 @@ class TrialMonitor(LeafSystem):
             self._calc_trial_outcome,
             prerequisites_of_calc={self.xd_ticket()},
         )
-
-    @staticmethod
-    def _checked_loop(loop, num_vertices: int, name: str) -> np.ndarray:
-        loop = np.asarray(loop, dtype=np.int64)
-        if loop.ndim != 1 or loop.size < 3:
-            raise ValueError(f"{name} needs at least 3 vertex indices")
-        if loop.min() < 0 or loop.max() >= num_vertices:
-            raise ValueError(f"{name} indexes outside the {num_vertices} vertices")
-        return loop
 
     def get_sensor_positions_input_port(self):
         return self._sensor_positions_port
