@@ -79,18 +79,17 @@ def arm_capsules(vertices: np.ndarray, time_s: float) -> np.ndarray:
 
 
 def simulate(
-    vertices: np.ndarray, faces: np.ndarray, pinned: np.ndarray, params: ClothParams, seconds: float
+    vertices: np.ndarray, faces: np.ndarray, pinned: np.ndarray, params: ClothParams, steps: int
 ) -> tuple[dict, dict, dict]:
-    """One run of the scenario by both backends from rest: CPU seconds and wall seconds by
-    backend, and what the compiled cloth did (its final stepper, most self-collision pairs
-    in a step, largest total arm force [N])."""
+    """One run of `steps` steps of the scenario by both backends from rest: CPU seconds and
+    wall seconds by backend, and what the compiled cloth did (its final stepper, most
+    self-collision pairs in a step, largest total arm force [N])."""
     steppers = {
         backend: ClothStepper(vertices, faces, pinned, params, backend=backend)
         for backend in ("numba", "numpy")
     }
     cpu = dict.fromkeys(steppers, 0.0)
     wall = dict.fromkeys(steppers, 0.0)
-    steps = int(round(seconds / params.time_step))
     observed = {"stepper": steppers["numba"], "most_pairs": 0, "peak_push": 0.0}
     for block_start in range(0, steps, BLOCK_STEPS):
         block = range(block_start, min(block_start + BLOCK_STEPS, steps))
@@ -113,8 +112,8 @@ def benchmark(name: str, params: ClothParams, seconds: float, repeats: int) -> d
     vertices, faces, pinned = load(name)
     # Compile (or load the cached compilation) outside the timing.
     ClothStepper(vertices, faces, pinned, params).step(arm_capsules(vertices, 0.0))
-    runs = [simulate(vertices, faces, pinned, params, seconds) for _ in range(repeats)]
     steps = int(round(seconds / params.time_step))
+    runs = [simulate(vertices, faces, pinned, params, steps) for _ in range(repeats)]
     simulated = steps * params.time_step
     compiled = runs[0][2]["stepper"]
     result = {
@@ -124,7 +123,7 @@ def benchmark(name: str, params: ClothParams, seconds: float, repeats: int) -> d
         "faces": int(faces.shape[0]),
         "pinned": int(len(pinned)),
         "substeps": params.substeps,
-        "bending_interval": compiled._constraints.bending_interval,
+        "bending_interval": compiled.bending_interval,
         "self_collision": params.self_collision,
         "capsules": len(ARM),
         "simulated_s": simulated,

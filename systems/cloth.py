@@ -328,6 +328,12 @@ class ClothStepper:
         self.num_self_collision_pairs = result.num_self_collision_pairs
         return self.status
 
+    @property
+    def bending_interval(self) -> int:
+        """k: the bending constraints are solved in every k-th substep (see
+        `ClothParams.max_bending_interval`)."""
+        return self._constraints.bending_interval
+
     def max_edge_strain(self) -> float:
         """Largest edge strain `length / rest_length - 1` [-] now."""
         topology = self.topology

@@ -248,7 +248,7 @@ def test_numba_kernel_matches_numpy_reference(max_bending_interval):
     pins = np.arange(15)
     compiled = ClothStepper(vertices, faces, pins, params, backend="numba")
     reference = ClothStepper(vertices, faces, pins, params, backend="numpy")
-    assert compiled._constraints.bending_interval == max_bending_interval
+    assert compiled.bending_interval == max_bending_interval
     for step in range(40):
         y = -0.06 + 0.004 * step
         capsules = np.concatenate(
@@ -287,7 +287,7 @@ def test_bending_solved_every_kth_substep_gives_the_impulse_of_k_substeps():
             max_bending_interval=max_interval,
         )
         dut = folded_triangle_pair(params)
-        assert dut._constraints.bending_interval == max_interval
+        assert dut.bending_interval == max_interval
         dut.step(NO_CAPSULES)
         opening_speeds.append(dut.velocities[2, 1] - dut.velocities[3, 1])
     assert opening_speeds[0] > 0.1
@@ -298,7 +298,7 @@ def test_bending_solved_every_kth_substep_gives_the_impulse_of_k_substeps():
 
 def test_stiff_bending_is_solved_every_substep():
     params = ClothParams(bending_compliance=0.01, max_bending_interval=5)
-    assert folded_triangle_pair(params)._constraints.bending_interval == 1
+    assert folded_triangle_pair(params).bending_interval == 1
 
 
 def test_constraints_prepared_for_other_params_are_recomputed():
