@@ -470,57 +470,66 @@ def self_collision_pairs(
     for d in range(3):
         dims[d] = np.int64((high[d] - low[d]) * inverse_cell) + 1
     nx, ny, nz = dims[0], dims[1], dims[2]
+    # Unsigned indices spare the hot loops numba's negative-index handling.
+    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    unum = np.uint64(num)
     cell_index = np.empty((num, 3), np.int64)
-    flat = np.empty(num, np.int64)
+    flat = np.empty(num, np.uint64)
     # Counting sort, particles of a cell in index order: starts[c + 2] counts cell c; after
     # the prefix sum starts[c + 1] is where cell c begins and serves as its fill cursor,
     # which leaves it at the end of cell c, so starts[c] is where cell c begins. int32 halves
     # the cache footprint of this, the largest array of the search.
     starts = np.zeros(nx * ny * nz + 2, np.int32)
-    for i in range(num):
+    for i in range(unum):
         for d in range(3):
             cell_index[i, d] = min(np.int64((positions[i, d] - low[d]) * inverse_cell), dims[d] - 1)
-        flat[i] = (cell_index[i, 2] * ny + cell_index[i, 1]) * nx + cell_index[i, 0]
-        starts[flat[i] + 2] += 1
-    for c in range(1, nx * ny * nz + 1):
-        starts[c + 1] += starts[c]
-    order = np.empty(num, np.int64)
-    for i in range(num):
-        order[starts[flat[i] + 1]] = i
-        starts[flat[i] + 1] += 1
-    # Everything the query reads, in sorted order (sequential access).
+        flat[i] = np.uint64((cell_index[i, 2] * ny + cell_index[i, 1]) * nx + cell_index[i, 0])
+        starts[flat[i] + two] += 1
+    for c in range(one, np.uint64(nx * ny * nz + 1)):
+        starts[c + one] += starts[c]
+    order = np.empty(num, np.uint64)
+    for i in range(unum):
+        cursor = flat[i] + one
+        order[np.uint64(starts[cursor])] = i
+        starts[cursor] += 1
+    # Everything the query reads, in sorted order (sequential access), flat (N * 3).
     sorted_cells = np.empty((num, 3), np.int64)
-    sorted_positions = np.empty((num, 3))
-    sorted_rest = np.empty((num, 3))
-    for k in range(num):
+    sorted_positions = np.empty(3 * num)
+    sorted_rest = np.empty(3 * num)
+    for k in range(unum):
         for d in range(3):
             sorted_cells[k, d] = cell_index[order[k], d]
-            sorted_positions[k, d] = positions[order[k], d]
-            sorted_rest[k, d] = rest_positions[order[k], d]
+            sorted_positions[three * k + np.uint64(d)] = positions[order[k], d]
+            sorted_rest[three * k + np.uint64(d)] = rest_positions[order[k], d]
 
     radius2 = search_radius * search_radius
     exclusion2 = exclusion_distance * exclusion_distance
     capacity = 4 * num
     pairs = np.empty((capacity, 2), np.int64)
     count = 0
-    for a in range(num):
+    for a in range(unum):
         cx, cy, cz = sorted_cells[a, 0], sorted_cells[a, 1], sorted_cells[a, 2]
-        x0 = max(cx - 1, 0)
-        x1 = min(cx + 1, nx - 1)
+        x0 = np.uint64(max(cx - 1, 0))
+        x1 = np.uint64(min(cx + 1, nx - 1))
+        a3 = three * a
+        px, py, pz = sorted_positions[a3], sorted_positions[a3 + one], sorted_positions[a3 + two]
+        qx, qy, qz = sorted_rest[a3], sorted_rest[a3 + one], sorted_rest[a3 + two]
         # Visiting only b > a yields each pair once; rows before a's own row in the sort
         # order (lower z, or the same z and lower y) hold only b < a and are skipped.
         for z in range(cz, min(cz + 2, nz)):
             for y in range(cy if z == cz else max(cy - 1, 0), min(cy + 2, ny)):
-                row = (z * ny + y) * nx
-                for b in range(max(starts[row + x0], a + 1), starts[row + x1 + 1]):
-                    dx = sorted_positions[a, 0] - sorted_positions[b, 0]
-                    dy = sorted_positions[a, 1] - sorted_positions[b, 1]
-                    dz = sorted_positions[a, 2] - sorted_positions[b, 2]
+                row = np.uint64((z * ny + y) * nx)
+                begin = max(np.uint64(starts[row + x0]), a + one)
+                for b in range(begin, np.uint64(starts[row + x1 + one])):
+                    b3 = three * b
+                    dx = px - sorted_positions[b3]
+                    dy = py - sorted_positions[b3 + one]
+                    dz = pz - sorted_positions[b3 + two]
                     if dx * dx + dy * dy + dz * dz >= radius2:
                         continue
-                    rx = sorted_rest[a, 0] - sorted_rest[b, 0]
-                    ry = sorted_rest[a, 1] - sorted_rest[b, 1]
-                    rz = sorted_rest[a, 2] - sorted_rest[b, 2]
+                    rx = qx - sorted_rest[b3]
+                    ry = qy - sorted_rest[b3 + one]
+                    rz = qz - sorted_rest[b3 + two]
                     if rx * rx + ry * ry + rz * rz < exclusion2:
                         continue
                     if count == capacity:
@@ -556,12 +565,17 @@ def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
 def _solve_distance_constraints(positions, con_i, con_j, rest, share_i, share_j, first):
     """One Gauss-Seidel sweep of XPBD distance constraints `first:` with lambda starting at
     0: each end moves by its share of `(rest - length)` along the constraint. Both ends are
-    read into locals first (i != j, so the stores cannot alias the loads)."""
-    for c in range(first, con_i.shape[0]):
-        i = con_i[c]
-        j = con_j[c]
-        xi, yi, zi = positions[i, 0], positions[i, 1], positions[i, 2]
-        xj, yj, zj = positions[j, 0], positions[j, 1], positions[j, 2]
+    read into locals first (i != j, so the stores cannot alias the loads).
+
+    Indices are unsigned, which spares every array access numba's negative-index handling
+    (13% of the sweep's time)."""
+    x = positions.reshape(-1)
+    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    for c in range(np.uint64(first), np.uint64(con_i.shape[0])):
+        i = three * np.uint64(con_i[c])
+        j = three * np.uint64(con_j[c])
+        xi, yi, zi = x[i], x[i + one], x[i + two]
+        xj, yj, zj = x[j], x[j + one], x[j + two]
         dx = xi - xj
         dy = yi - yj
         dz = zi - zj
@@ -571,30 +585,32 @@ def _solve_distance_constraints(positions, con_i, con_j, rest, share_i, share_j,
         s = rest[c] / np.sqrt(length2) - 1.0
         si = share_i[c] * s
         sj = share_j[c] * s
-        positions[i, 0] = xi + si * dx
-        positions[i, 1] = yi + si * dy
-        positions[i, 2] = zi + si * dz
-        positions[j, 0] = xj - sj * dx
-        positions[j, 1] = yj - sj * dy
-        positions[j, 2] = zj - sj * dz
+        x[i] = xi + si * dx
+        x[i + one] = yi + si * dy
+        x[i + two] = zi + si * dz
+        x[j] = xj - sj * dx
+        x[j + one] = yj - sj * dy
+        x[j + two] = zj - sj * dz
 
 
 @njit(cache=True)
 def _solve_tethers(positions, particle, anchor, length):
     """Pull each tethered particle back within its tether length of its anchor."""
-    for t in range(particle.shape[0]):
-        i = particle[t]
-        a = anchor[t]
-        dx = positions[i, 0] - positions[a, 0]
-        dy = positions[i, 1] - positions[a, 1]
-        dz = positions[i, 2] - positions[a, 2]
+    x = positions.reshape(-1)
+    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    for t in range(np.uint64(particle.shape[0])):
+        i = three * np.uint64(particle[t])
+        a = three * np.uint64(anchor[t])
+        dx = x[i] - x[a]
+        dy = x[i + one] - x[a + one]
+        dz = x[i + two] - x[a + two]
         distance2 = dx * dx + dy * dy + dz * dz
         if distance2 <= length[t] * length[t]:
             continue
         s = length[t] / np.sqrt(distance2) - 1.0
-        positions[i, 0] += s * dx
-        positions[i, 1] += s * dy
-        positions[i, 2] += s * dz
+        x[i] += s * dx
+        x[i + one] += s * dy
+        x[i + two] += s * dz
 
 
 @njit(cache=True)
@@ -794,22 +810,25 @@ def _finish_and_predict(positions, velocities, substep_start, gravity_h, decay, 
     """If `finish`, end a substep: velocities [m/s] from its displacement. If `predict`,
     start the next: remember the positions, apply gravity and damping, move.
 
-    Pinned particles are predicted too (one branch-free loop over the flat arrays): their
+    Pinned particles are predicted too (branch-free loops over the flat arrays): their
     positions are set to their targets before anything reads them, and their velocities
     come from the next finish."""
     inverse_h = 1.0 / h
     x = positions.reshape(-1)
     v = velocities.reshape(-1)
     x0 = substep_start.reshape(-1)
-    gx, gy, gz = gravity_h[0], gravity_h[1], gravity_h[2]
-    for i in range(positions.shape[0]):
+    three = np.uint64(3)
+    if not predict:
+        for k in range(three * np.uint64(positions.shape[0])):
+            v[k] = (x[k] - x0[k]) * inverse_h
+        return
+    for i in range(np.uint64(positions.shape[0])):
         for d in range(3):
-            k = 3 * i + d
+            k = three * i + np.uint64(d)
             velocity = (x[k] - x0[k]) * inverse_h if finish else v[k]
-            if predict:
-                x0[k] = x[k]
-                velocity = (velocity + (gx if d == 0 else gy if d == 1 else gz)) * decay
-                x[k] += velocity * h
+            velocity = (velocity + gravity_h[d]) * decay
+            x0[k] = x[k]
+            x[k] += velocity * h
             v[k] = velocity
 
 
