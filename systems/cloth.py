@@ -198,8 +198,8 @@ def advance_cloth(
     if backend == "numba":
         step = step_cloth
         solver_arrays = (
-            constraints.con_i,
-            constraints.con_j,
+            constraints.offset_i,
+            constraints.offset_j,
             constraints.rest,
             constraints.share_i,
             constraints.share_j,

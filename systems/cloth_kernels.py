@@ -266,7 +266,8 @@ class SubstepConstraints:
     order (each set by colour), with the XPBD correction shares of one substep length.
 
     Attributes:
-        con_i, con_j: (M,) uint32 particle indices (unsigned: no negative-index handling in
+        offset_i, offset_j: (M,) uint32 offsets `3 * particle index` of the two ends in the
+            flattened (3N,) positions (unsigned: no negative-index handling in
             the hot loop).
         rest: (M,) [m] rest lengths.
         share_i, share_j: (M,) [-] `w_i / (w_i + w_j + alpha / h^2)` and the same for j, the
@@ -278,8 +279,8 @@ class SubstepConstraints:
             [s], [-], [m/N], [m/N], [-] what the shares were computed for.
     """
 
-    con_i: np.ndarray
-    con_j: np.ndarray
+    offset_i: np.ndarray
+    offset_j: np.ndarray
     rest: np.ndarray
     share_i: np.ndarray
     share_j: np.ndarray
@@ -353,8 +354,8 @@ def substep_constraints(
     `correction / h`). With `alpha_bend / (k h)^2`, the impulse would be k times too large
     and pump energy into the cloth.
     """
-    if topology.num_particles > np.iinfo(np.uint32).max:
-        raise ValueError(f"at most {np.iinfo(np.uint32).max} particles")
+    if 3 * topology.num_particles > np.iinfo(np.uint32).max:
+        raise ValueError(f"at most {np.iinfo(np.uint32).max // 3} particles")
     interval = soft_bending_interval(
         topology, substep, bending_compliance, substeps, max_bending_interval
     )
@@ -369,8 +370,8 @@ def substep_constraints(
         inverse_mass, topology.stretch_i, topology.stretch_j, stretch_compliance / substep**2
     )
     return SubstepConstraints(
-        con_i=np.concatenate([topology.bending_i, topology.stretch_i]).astype(np.uint32),
-        con_j=np.concatenate([topology.bending_j, topology.stretch_j]).astype(np.uint32),
+        offset_i=3 * np.concatenate([topology.bending_i, topology.stretch_i]).astype(np.uint32),
+        offset_j=3 * np.concatenate([topology.bending_j, topology.stretch_j]).astype(np.uint32),
         rest=np.concatenate([topology.bending_rest, topology.stretch_rest]),
         share_i=np.concatenate([bending[0], stretch[0]]),
         share_j=np.concatenate([bending[1], stretch[1]]),
@@ -562,18 +563,18 @@ def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
 # Approximate reciprocals and square roots change results at round-off level and make
 # this, the hot loop, two to three times faster.
 @njit(cache=True, fastmath={"arcp", "afn", "contract"})
-def _solve_distance_constraints(positions, con_i, con_j, rest, share_i, share_j, first):
+def _solve_distance_constraints(positions, offset_i, offset_j, rest, share_i, share_j, first):
     """One Gauss-Seidel sweep of XPBD distance constraints `first:` with lambda starting at
     0: each end moves by its share of `(rest - length)` along the constraint. Both ends are
     read into locals first (i != j, so the stores cannot alias the loads).
 
-    Indices are unsigned, which spares every array access numba's negative-index handling
-    (13% of the sweep's time)."""
+    The ends are unsigned offsets into the flat positions, which spares every array access
+    numba's negative-index handling and the multiplication by 3 (17% of the sweep's time)."""
     x = positions.reshape(-1)
-    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
-    for c in range(np.uint64(first), np.uint64(con_i.shape[0])):
-        i = three * np.uint64(con_i[c])
-        j = three * np.uint64(con_j[c])
+    one, two = np.uint64(1), np.uint64(2)
+    for c in range(np.uint64(first), np.uint64(offset_i.shape[0])):
+        i = np.uint64(offset_i[c])
+        j = np.uint64(offset_j[c])
         xi, yi, zi = x[i], x[i + one], x[i + two]
         xj, yj, zj = x[j], x[j + one], x[j + two]
         dx = xi - xj
@@ -705,21 +706,26 @@ def capsule_candidates(
             )
             boxes[k, d] = min(ends) - grow
             boxes[k, 3 + d] = max(ends) + grow
-    for i in range(num):
-        if inverse_mass[i] <= 0.0:
-            continue
-        x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
-        for k in range(num_caps):
+    # One pass per capsule, so that its count stays in a register (with the particles
+    # outermost, every count went through memory: three times slower).
+    for k in range(num_caps):
+        low_x, low_y, low_z = boxes[k, 0], boxes[k, 1], boxes[k, 2]
+        high_x, high_y, high_z = boxes[k, 3], boxes[k, 4], boxes[k, 5]
+        count = 0
+        for i in range(num):
+            x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
             inside = (
-                (x >= boxes[k, 0])
-                & (y >= boxes[k, 1])
-                & (z >= boxes[k, 2])
-                & (x <= boxes[k, 3])
-                & (y <= boxes[k, 4])
-                & (z <= boxes[k, 5])
+                (inverse_mass[i] > 0.0)
+                & (x >= low_x)
+                & (y >= low_y)
+                & (z >= low_z)
+                & (x <= high_x)
+                & (y <= high_y)
+                & (z <= high_z)
             )
-            candidates[k, counts[k]] = i
-            counts[k] += inside
+            candidates[k, count] = i
+            count += inside
+        counts[k] = count
     return candidates, counts
 
 
@@ -839,8 +845,8 @@ def step_cloth(
     contact_forces: np.ndarray,
     mass: np.ndarray,
     inverse_mass: np.ndarray,
-    con_i: np.ndarray,
-    con_j: np.ndarray,
+    offset_i: np.ndarray,
+    offset_j: np.ndarray,
     con_rest: np.ndarray,
     share_i: np.ndarray,
     share_j: np.ndarray,
@@ -870,7 +876,7 @@ def step_cloth(
         contact_forces: (N, 3) [N] output, the mean force the capsules exert on each
             particle during the step.
         mass, inverse_mass, tether_*: from `ClothTopology`.
-        con_i, con_j, con_rest, share_i, share_j, num_bending: the `SubstepConstraints` of
+        offset_i, offset_j, con_rest, share_i, share_j, num_bending: the `SubstepConstraints` of
             the topology for substeps of `dt / substeps`, the compliances of the cloth and
             `bending_interval`.
         bending_interval: the bending constraints (the first `num_bending`) are solved in
@@ -921,7 +927,9 @@ def step_cloth(
                 positions[i, d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
 
         first = 0 if sub % bending_interval == 0 else num_bending
-        _solve_distance_constraints(positions, con_i, con_j, con_rest, share_i, share_j, first)
+        _solve_distance_constraints(
+            positions, offset_i, offset_j, con_rest, share_i, share_j, first
+        )
         _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
             _separate_pairs(positions, inverse_mass, pairs, self_collision_distance, shift, count)
