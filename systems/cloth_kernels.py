@@ -563,14 +563,14 @@ def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
 # Approximate reciprocals and square roots change results at round-off level and make
 # this, the hot loop, two to three times faster.
 @njit(cache=True, fastmath={"arcp", "afn", "contract"})
-def _solve_distance_constraints(positions, offset_i, offset_j, rest, share_i, share_j, first):
+def _solve_distance_constraints(x, offset_i, offset_j, rest, share_i, share_j, first):
     """One Gauss-Seidel sweep of XPBD distance constraints `first:` with lambda starting at
     0: each end moves by its share of `(rest - length)` along the constraint. Both ends are
     read into locals first (i != j, so the stores cannot alias the loads).
 
     The ends are unsigned offsets into the flat positions, which spares every array access
-    numba's negative-index handling and the multiplication by 3 (17% of the sweep's time)."""
-    x = positions.reshape(-1)
+    numba's negative-index handling and the multiplication by 3 (17% of the sweep's time).
+    `x` is the positions flattened to (3N,) [m], once per step by the caller."""
     one, two = np.uint64(1), np.uint64(2)
     for c in range(np.uint64(first), np.uint64(offset_i.shape[0])):
         i = np.uint64(offset_i[c])
@@ -595,9 +595,9 @@ def _solve_distance_constraints(positions, offset_i, offset_j, rest, share_i, sh
 
 
 @njit(cache=True)
-def _solve_tethers(positions, particle, anchor, length):
-    """Pull each tethered particle back within its tether length of its anchor."""
-    x = positions.reshape(-1)
+def _solve_tethers(x, particle, anchor, length):
+    """Pull each tethered particle back within its tether length of its anchor (`x`: the
+    positions flattened to (3N,) [m])."""
     one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
     for t in range(np.uint64(particle.shape[0])):
         i = three * np.uint64(particle[t])
@@ -615,39 +615,46 @@ def _solve_tethers(positions, particle, anchor, length):
 
 
 @njit(cache=True)
-def _separate_pairs(positions, inverse_mass, pairs, distance, shift, count):
+def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
     """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle.
 
-    `shift` (N, 3) and `count` (N,) are zero on entry and left zero on return (only the
-    pairs' particles are touched, so the pass costs nothing for the rest of the cloth)."""
-    for p in range(pairs.shape[0]):
-        i = pairs[p, 0]
-        j = pairs[p, 1]
+    `x` is the positions flattened to (3N,) [m]. `shift` (3N,) and `count` (N,) are zero
+    on entry and left zero on return (only the pairs' particles are touched, so the pass
+    costs nothing for the rest of the cloth)."""
+    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    for p in range(np.uint64(pairs.shape[0])):
+        i = np.uint64(pairs[p, 0])
+        j = np.uint64(pairs[p, 1])
+        i3 = three * i
+        j3 = three * j
+        dx = x[i3] - x[j3]
+        dy = x[i3 + one] - x[j3 + one]
+        dz = x[i3 + two] - x[j3 + two]
+        length2 = dx * dx + dy * dy + dz * dz
+        if length2 >= distance * distance or length2 < 1e-24:
+            continue
         wi = inverse_mass[i]
         wj = inverse_mass[j]
-        dx = positions[i, 0] - positions[j, 0]
-        dy = positions[i, 1] - positions[j, 1]
-        dz = positions[i, 2] - positions[j, 2]
-        length2 = dx * dx + dy * dy + dz * dz
-        if length2 >= distance * distance or length2 < 1e-24 or wi + wj <= 0.0:
+        if wi + wj <= 0.0:
             continue
         length = np.sqrt(length2)
         s = (distance - length) / ((wi + wj) * length)
-        shift[i, 0] += wi * s * dx
-        shift[i, 1] += wi * s * dy
-        shift[i, 2] += wi * s * dz
-        shift[j, 0] -= wj * s * dx
-        shift[j, 1] -= wj * s * dy
-        shift[j, 2] -= wj * s * dz
+        shift[i3] += wi * s * dx
+        shift[i3 + one] += wi * s * dy
+        shift[i3 + two] += wi * s * dz
+        shift[j3] -= wj * s * dx
+        shift[j3 + one] -= wj * s * dy
+        shift[j3 + two] -= wj * s * dz
         count[i] += 1
         count[j] += 1
-    for p in range(pairs.shape[0]):
+    for p in range(np.uint64(pairs.shape[0])):
         for end in range(2):
-            i = pairs[p, end]
+            i = np.uint64(pairs[p, end])
             if count[i] > 0:
                 for d in range(3):
-                    positions[i, d] += shift[i, d] / count[i]
-                    shift[i, d] = 0.0
+                    k = three * i + np.uint64(d)
+                    x[k] += shift[k] / count[i]
+                    shift[k] = 0.0
                 count[i] = 0
 
 
@@ -731,8 +738,8 @@ def capsule_candidates(
 
 @njit(cache=True)
 def _collide_capsules(
-    positions,
-    substep_start,
+    x_flat,
+    x0_flat,
     mass,
     inverse_mass,
     caps_now,
@@ -744,8 +751,10 @@ def _collide_capsules(
     num_candidates,
 ):
     """Push the candidate particles of every capsule (see `capsule_candidates`) out of it
-    with friction; add m * correction to impulses (N, 3), leaving out (and from the
-    velocity) the overlap already present at the substep's start."""
+    with friction; add m * correction to impulses, leaving out (and from the velocity) the
+    overlap already present at the substep's start. Positions, substep start and impulses
+    are flattened to (3N,)."""
+    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
     num_caps = caps_now.shape[0]
     for k in range(num_caps):
         ax, ay, az = caps_now[k, 0], caps_now[k, 1], caps_now[k, 2]
@@ -758,9 +767,10 @@ def _collide_capsules(
         before2 = tx_ * tx_ + ty_ * ty_ + tz_ * tz_
         inverse_before2 = 1.0 / before2 if before2 > 1e-24 else 0.0
         reach_before = caps_before[k, 6] + thickness
-        for c in range(num_candidates[k]):
-            i = candidates[k, c]
-            x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+        for c in range(np.uint64(num_candidates[k])):
+            i = np.uint64(candidates[k, c])
+            ix, iy, iz = three * i, three * i + one, three * i + two
+            x, y, z = x_flat[ix], x_flat[iy], x_flat[iz]
             px, py, pz = x - ax, y - ay, z - az
             u = min(max((px * sx + py * sy + pz * sz) * inverse_length2, 0.0), 1.0)
             nx, ny, nz = px - u * sx, py - u * sy, pz - u * sz
@@ -775,24 +785,24 @@ def _collide_capsules(
             penetration = reach - dist
             # Overlap that already existed at the substep's start (a capsule placed into the
             # cloth) is removed without giving the particle velocity or contact force.
-            qx = substep_start[i, 0] - bx
-            qy = substep_start[i, 1] - by
-            qz = substep_start[i, 2] - bz
+            qx = x0_flat[ix] - bx
+            qy = x0_flat[iy] - by
+            qz = x0_flat[iz] - bz
             u0 = min(max((qx * tx_ + qy * ty_ + qz * tz_) * inverse_before2, 0.0), 1.0)
             qx, qy, qz = qx - u0 * tx_, qy - u0 * ty_, qz - u0 * tz_
             overlap = reach_before - np.sqrt(qx * qx + qy * qy + qz * qz)
             carried = min(max(overlap, 0.0), penetration)
-            substep_start[i, 0] += carried * nx
-            substep_start[i, 1] += carried * ny
-            substep_start[i, 2] += carried * nz
+            x0_flat[ix] += carried * nx
+            x0_flat[iy] += carried * ny
+            x0_flat[iz] += carried * nz
             x += penetration * nx
             y += penetration * ny
             z += penetration * nz
             if friction > 0.0:
                 # Slip relative to the capsule's surface point under the particle.
-                rx = x - substep_start[i, 0] - (ax + u * sx - bx - u * tx_)
-                ry = y - substep_start[i, 1] - (ay + u * sy - by - u * ty_)
-                rz = z - substep_start[i, 2] - (az + u * sz - bz - u * tz_)
+                rx = x - x0_flat[ix] - (ax + u * sx - bx - u * tx_)
+                ry = y - x0_flat[iy] - (ay + u * sy - by - u * ty_)
+                rz = z - x0_flat[iz] - (az + u * sz - bz - u * tz_)
                 normal_part = rx * nx + ry * ny + rz * nz
                 rx -= normal_part * nx
                 ry -= normal_part * ny
@@ -803,32 +813,30 @@ def _collide_capsules(
                 x -= scale * rx
                 y -= scale * ry
                 z -= scale * rz
-            impulses[i, 0] += mass[i] * (x - positions[i, 0] - carried * nx)
-            impulses[i, 1] += mass[i] * (y - positions[i, 1] - carried * ny)
-            impulses[i, 2] += mass[i] * (z - positions[i, 2] - carried * nz)
-            positions[i, 0] = x
-            positions[i, 1] = y
-            positions[i, 2] = z
+            impulses[ix] += mass[i] * (x - x_flat[ix] - carried * nx)
+            impulses[iy] += mass[i] * (y - x_flat[iy] - carried * ny)
+            impulses[iz] += mass[i] * (z - x_flat[iz] - carried * nz)
+            x_flat[ix] = x
+            x_flat[iy] = y
+            x_flat[iz] = z
 
 
 @njit(cache=True)
-def _finish_and_predict(positions, velocities, substep_start, gravity_h, decay, h, finish, predict):
-    """If `finish`, end a substep: velocities [m/s] from its displacement. If `predict`,
-    start the next: remember the positions, apply gravity and damping, move.
+def _finish_and_predict(x, v, x0, gravity_h, decay, h, finish, predict):
+    """If `finish`, end a substep: velocities `v` [m/s] from the displacement since the
+    substep's start `x0` [m]. If `predict`, start the next: remember the positions `x`
+    [m], apply gravity and damping, move. All three are flattened to (3N,).
 
     Pinned particles are predicted too (branch-free loops over the flat arrays): their
     positions are set to their targets before anything reads them, and their velocities
     come from the next finish."""
     inverse_h = 1.0 / h
-    x = positions.reshape(-1)
-    v = velocities.reshape(-1)
-    x0 = substep_start.reshape(-1)
     three = np.uint64(3)
     if not predict:
-        for k in range(three * np.uint64(positions.shape[0])):
+        for k in range(np.uint64(x.shape[0])):
             v[k] = (x[k] - x0[k]) * inverse_h
         return
-    for i in range(np.uint64(positions.shape[0])):
+    for i in range(np.uint64(x.shape[0]) // three):
         for d in range(3):
             k = three * i + np.uint64(d)
             velocity = (x[k] - x0[k]) * inverse_h if finish else v[k]
@@ -907,13 +915,18 @@ def step_cloth(
         radius = self_collision_search_radius(velocities, inverse_mass, dt, self_collision_distance)
         exclusion = SELF_COLLISION_EXCLUSION * self_collision_distance
         pairs = self_collision_pairs(positions, rest_positions, radius, exclusion)
-    shift = np.zeros_like(positions)
+    shift = np.zeros(positions.size)
     count = np.zeros(num, np.int64)
     candidates, num_candidates = capsule_candidates(
         positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
     )
 
-    _finish_and_predict(positions, velocities, substep_start, gravity_h, decay, h, False, True)
+    # Flat (3N,) views for the per-substep kernels, made once per step.
+    x = positions.reshape(-1)
+    v = velocities.reshape(-1)
+    x0 = substep_start.reshape(-1)
+    impulse_flat = impulses.reshape(-1)
+    _finish_and_predict(x, v, x0, gravity_h, decay, h, False, True)
     for sub in range(substeps):
         fraction = (sub + 1) / substeps
         for k in range(capsules_start.shape[0]):
@@ -927,31 +940,27 @@ def step_cloth(
                 positions[i, d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
 
         first = 0 if sub % bending_interval == 0 else num_bending
-        _solve_distance_constraints(
-            positions, offset_i, offset_j, con_rest, share_i, share_j, first
-        )
-        _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
+        _solve_distance_constraints(x, offset_i, offset_j, con_rest, share_i, share_j, first)
+        _solve_tethers(x, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
-            _separate_pairs(positions, inverse_mass, pairs, self_collision_distance, shift, count)
+            _separate_pairs(x, inverse_mass, pairs, self_collision_distance, shift, count)
         if capsules_start.shape[0] > 0:
             _collide_capsules(
-                positions,
-                substep_start,
+                x,
+                x0,
                 mass,
                 inverse_mass,
                 caps_now,
                 caps_before,
                 thickness,
                 friction,
-                impulses,
+                impulse_flat,
                 candidates,
                 num_candidates,
             )
             caps_before[:, :] = caps_now
 
-        _finish_and_predict(
-            positions, velocities, substep_start, gravity_h, decay, h, True, sub + 1 < substeps
-        )
+        _finish_and_predict(x, v, x0, gravity_h, decay, h, True, sub + 1 < substeps)
 
     for i in range(num):
         for d in range(3):
