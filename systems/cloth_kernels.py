@@ -403,19 +403,24 @@ def max_edge_strain(
     return worst
 
 
-@njit(cache=True)
+# reassoc lets the sum below be split over vector lanes (its order does not matter).
+@njit(cache=True, fastmath={"reassoc"})
 def is_finite_and_slow(positions: np.ndarray, velocities: np.ndarray, max_speed: float) -> bool:
     """True if positions (N, 3) [m] and velocities (N, 3) [m/s] are finite and no particle
     is faster than max_speed [m/s]."""
-    limit2 = max_speed * max_speed
-    for i in range(positions.shape[0]):
-        speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2 + velocities[i, 2] ** 2
-        if not speed2 <= limit2:  # also catches NaN
-            return False
-        for d in range(3):
-            if not np.isfinite(positions[i, d]):
-                return False
-    return True
+    x = positions.reshape(-1)
+    v = velocities.reshape(-1)
+    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    # A NaN or infinity anywhere makes the sum non-finite: one test at the end instead of
+    # a branch per value.
+    total = 0.0
+    fastest2 = 0.0
+    for i in range(np.uint64(positions.shape[0])):
+        k = three * i
+        speed2 = v[k] * v[k] + v[k + one] * v[k + one] + v[k + two] * v[k + two]
+        fastest2 = max(fastest2, speed2)
+        total += speed2 + x[k] + x[k + one] + x[k + two]
+    return np.isfinite(total) and fastest2 <= max_speed * max_speed
 
 
 @njit(cache=True)
@@ -433,7 +438,8 @@ def self_collision_search_radius(
     for i in range(velocities.shape[0]):
         if inverse_mass[i] > 0.0:
             speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2 + velocities[i, 2] ** 2
-            fastest = max(fastest, speed2)
+            if speed2 > fastest:  # a rarely taken branch: no chain of max latencies
+                fastest = speed2
     margin = 2.0 * np.sqrt(fastest) * dt
     return distance + min(max(margin, 0.25 * distance), 0.5 * distance)
 
@@ -695,7 +701,8 @@ def capsule_candidates(
     fastest2 = 0.0
     for i in range(num):
         speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2 + velocities[i, 2] ** 2
-        fastest2 = max(fastest2, speed2)
+        if speed2 > fastest2:
+            fastest2 = speed2
     margin = np.sqrt(fastest2) * dt + 0.01
     num_caps = capsules_start.shape[0]
     candidates = np.empty((num_caps, num), np.int64)
@@ -713,26 +720,21 @@ def capsule_candidates(
             )
             boxes[k, d] = min(ends) - grow
             boxes[k, 3 + d] = max(ends) + grow
-    # One pass per capsule, so that its count stays in a register (with the particles
-    # outermost, every count went through memory: three times slower).
-    for k in range(num_caps):
-        low_x, low_y, low_z = boxes[k, 0], boxes[k, 1], boxes[k, 2]
-        high_x, high_y, high_z = boxes[k, 3], boxes[k, 4], boxes[k, 5]
-        count = 0
-        for i in range(num):
-            x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+    for i in range(num):
+        if inverse_mass[i] <= 0.0:
+            continue
+        x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+        for k in range(num_caps):
             inside = (
-                (inverse_mass[i] > 0.0)
-                & (x >= low_x)
-                & (y >= low_y)
-                & (z >= low_z)
-                & (x <= high_x)
-                & (y <= high_y)
-                & (z <= high_z)
+                (x >= boxes[k, 0])
+                & (y >= boxes[k, 1])
+                & (z >= boxes[k, 2])
+                & (x <= boxes[k, 3])
+                & (y <= boxes[k, 4])
+                & (z <= boxes[k, 5])
             )
-            candidates[k, count] = i
-            count += inside
-        counts[k] = count
+            candidates[k, counts[k]] = i
+            counts[k] += inside
     return candidates, counts
 
 
