@@ -53,7 +53,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.core.extending import intrinsic
 from scipy.sparse.csgraph import dijkstra
 
 # Largest number of graph colours of one constraint set (one bit per colour per particle).
@@ -66,6 +69,9 @@ SOFT_BENDING_LIMIT = 1.0
 # The self-collision grid grows its cells so that it never has more cells than this many
 # per particle (a cloth spread over a large volume).
 _MAX_CELLS_PER_PARTICLE = 16
+# Within a step the substep kernels keep the positions padded to (x, y, z, 0) per particle,
+# so that the constraint sweep moves a particle with one vector load and one store.
+LANES = 4
 
 
 @dataclass(frozen=True)
@@ -266,8 +272,8 @@ class SubstepConstraints:
     order (each set by colour), with the XPBD correction shares of one substep length.
 
     Attributes:
-        offset_i, offset_j: (M,) uint32 offsets `3 * particle index` of the two ends in the
-            flattened (3N,) positions (unsigned: no negative-index handling in
+        offset_i, offset_j: (M,) uint32 offsets `LANES * particle index` of the two ends in
+            the padded flat positions of a step (unsigned: no negative-index handling in
             the hot loop).
         rest: (M,) [m] rest lengths.
         share_i, share_j: (M,) [-] `w_i / (w_i + w_j + alpha / h^2)` and the same for j, the
@@ -354,8 +360,8 @@ def substep_constraints(
     `correction / h`). With `alpha_bend / (k h)^2`, the impulse would be k times too large
     and pump energy into the cloth.
     """
-    if 3 * topology.num_particles > np.iinfo(np.uint32).max:
-        raise ValueError(f"at most {np.iinfo(np.uint32).max // 3} particles")
+    if LANES * topology.num_particles > np.iinfo(np.uint32).max:
+        raise ValueError(f"at most {np.iinfo(np.uint32).max // LANES} particles")
     interval = soft_bending_interval(
         topology, substep, bending_compliance, substeps, max_bending_interval
     )
@@ -370,8 +376,8 @@ def substep_constraints(
         inverse_mass, topology.stretch_i, topology.stretch_j, stretch_compliance / substep**2
     )
     return SubstepConstraints(
-        offset_i=3 * np.concatenate([topology.bending_i, topology.stretch_i]).astype(np.uint32),
-        offset_j=3 * np.concatenate([topology.bending_j, topology.stretch_j]).astype(np.uint32),
+        offset_i=LANES * np.concatenate([topology.bending_i, topology.stretch_i]).astype(np.uint32),
+        offset_j=LANES * np.concatenate([topology.bending_j, topology.stretch_j]).astype(np.uint32),
         rest=np.concatenate([topology.bending_rest, topology.stretch_rest]),
         share_i=np.concatenate([bending[0], stretch[0]]),
         share_j=np.concatenate([bending[1], stretch[1]]),
@@ -566,48 +572,82 @@ def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
     return share_i, share_j
 
 
-# Approximate reciprocals and square roots change results at round-off level and make
-# this, the hot loop, two to three times faster.
-@njit(cache=True, fastmath={"arcp", "afn", "contract"})
-def _solve_distance_constraints(x, offset_i, offset_j, rest, share_i, share_j, first):
-    """One Gauss-Seidel sweep of XPBD distance constraints `first:` with lambda starting at
-    0: each end moves by its share of `(rest - length)` along the constraint. Both ends are
-    read into locals first (i != j, so the stores cannot alias the loads).
+@intrinsic
+def _project_distance(typingctx, x, i, j, rest, share_i, share_j):
+    """XPBD projection of one distance constraint with lambda starting at 0: the particles
+    at offsets i and j (multiples of LANES) of the padded flat positions x move by their
+    shares of `(rest - length)` along it, each with one 4-lane load and store.
 
-    The ends are unsigned offsets into the flat positions, which spares every array access
-    numba's negative-index handling and the multiplication by 3 (17% of the sweep's time).
-    `x` is the positions flattened to (3N,) [m], once per step by the caller."""
-    one, two = np.uint64(1), np.uint64(2)
+    The arithmetic is the scalar code's, fused multiply-adds included, so results are bit
+    for bit those of `x[i + d] += share_i * s * dx` per coordinate:
+    `length2 = fma(dz, dz, fma(dx, dx, dy * dy))`, `s = rest / sqrt(length2) - 1`,
+    `x_i = fma(share_i * s, d, x_i)`, `x_j = fma(-share_j * s, d, x_j)`; nothing moves if
+    `length2 < 1e-24`. (numba has no vector types, so this is written in LLVM IR.)
+    """
+    if not (isinstance(x, types.Array) and x.ndim == 1 and x.layout == "C"):
+        return None
+    sig = types.void(x, i, j, rest, share_i, share_j)
+
+    def codegen(context, builder, signature, args):
+        x_value, i_value, j_value, rest_value, share_i_value, share_j_value = args
+        data = context.make_array(signature.args[0])(context, builder, x_value).data
+        double = ir.DoubleType()
+        lanes = ir.VectorType(double, LANES)
+        fma = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(double, [double] * 3), "llvm.fma.f64"
+        )
+        fma_lanes = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(lanes, [lanes] * 3), f"llvm.fma.v{LANES}f64"
+        )
+        sqrt = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(double, [double]), "llvm.sqrt.f64"
+        )
+        pointer_i = builder.bitcast(builder.gep(data, [i_value]), lanes.as_pointer())
+        pointer_j = builder.bitcast(builder.gep(data, [j_value]), lanes.as_pointer())
+        # 8-byte alignment declared: correct for any array, fast for 32-byte aligned rows.
+        end_i = builder.load(pointer_i, align=8)
+        end_j = builder.load(pointer_j, align=8)
+        d = builder.fsub(end_i, end_j)
+        dx, dy, dz = (builder.extract_element(d, ir.Constant(ir.IntType(32), k)) for k in range(3))
+        length2 = builder.call(fma, [dz, dz, builder.call(fma, [dx, dx, builder.fmul(dy, dy)])])
+        degenerate = builder.fcmp_ordered("<", length2, ir.Constant(double, 1e-24))
+        with builder.if_then(builder.not_(degenerate), likely=True):
+            ratio = builder.fdiv(rest_value, builder.call(sqrt, [length2]))
+            s = builder.fadd(ratio, ir.Constant(double, -1.0))
+            undefined = ir.Constant(lanes, None)
+            broadcast = ir.Constant(ir.VectorType(ir.IntType(32), LANES), [0] * LANES)
+
+            def splat(value):
+                first = builder.insert_element(undefined, value, ir.Constant(ir.IntType(32), 0))
+                return builder.shuffle_vector(first, undefined, broadcast)
+
+            step_i = splat(builder.fmul(share_i_value, s))
+            step_j = splat(builder.fneg(builder.fmul(share_j_value, s)))
+            builder.store(builder.call(fma_lanes, [step_i, d, end_i]), pointer_i, align=8)
+            builder.store(builder.call(fma_lanes, [step_j, d, end_j]), pointer_j, align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def _solve_distance_constraints(x, offset_i, offset_j, rest, share_i, share_j, first):
+    """One Gauss-Seidel sweep of XPBD distance constraints `first:` (see
+    `_project_distance`) over the padded flat positions x (LANES N,) [m]."""
     for c in range(np.uint64(first), np.uint64(offset_i.shape[0])):
-        i = np.uint64(offset_i[c])
-        j = np.uint64(offset_j[c])
-        xi, yi, zi = x[i], x[i + one], x[i + two]
-        xj, yj, zj = x[j], x[j + one], x[j + two]
-        dx = xi - xj
-        dy = yi - yj
-        dz = zi - zj
-        length2 = dx * dx + dy * dy + dz * dz
-        if length2 < 1e-24:
-            continue
-        s = rest[c] / np.sqrt(length2) - 1.0
-        si = share_i[c] * s
-        sj = share_j[c] * s
-        x[i] = xi + si * dx
-        x[i + one] = yi + si * dy
-        x[i + two] = zi + si * dz
-        x[j] = xj - sj * dx
-        x[j + one] = yj - sj * dy
-        x[j + two] = zj - sj * dz
+        _project_distance(
+            x, np.uint64(offset_i[c]), np.uint64(offset_j[c]), rest[c], share_i[c], share_j[c]
+        )
 
 
 @njit(cache=True)
 def _solve_tethers(x, particle, anchor, length):
     """Pull each tethered particle back within its tether length of its anchor (`x`: the
-    positions flattened to (3N,) [m])."""
-    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    padded flat positions (LANES N,) [m])."""
+    one, two, lanes = np.uint64(1), np.uint64(2), np.uint64(LANES)
     for t in range(np.uint64(particle.shape[0])):
-        i = three * np.uint64(particle[t])
-        a = three * np.uint64(anchor[t])
+        i = lanes * np.uint64(particle[t])
+        a = lanes * np.uint64(anchor[t])
         dx = x[i] - x[a]
         dy = x[i + one] - x[a + one]
         dz = x[i + two] - x[a + two]
@@ -624,18 +664,18 @@ def _solve_tethers(x, particle, anchor, length):
 def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
     """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle.
 
-    `x` is the positions flattened to (3N,) [m]. `shift` (3N,) and `count` (N,) are zero
-    on entry and left zero on return (only the pairs' particles are touched, so the pass
-    costs nothing for the rest of the cloth)."""
-    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    `x` is the padded flat positions (LANES N,) [m]. `shift` (3N,) and `count` (N,) are
+    zero on entry and left zero on return (only the pairs' particles are touched, so the
+    pass costs nothing for the rest of the cloth)."""
+    one, two, three, lanes = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(LANES)
     for p in range(np.uint64(pairs.shape[0])):
         i = np.uint64(pairs[p, 0])
         j = np.uint64(pairs[p, 1])
+        dx = x[lanes * i] - x[lanes * j]
+        dy = x[lanes * i + one] - x[lanes * j + one]
+        dz = x[lanes * i + two] - x[lanes * j + two]
         i3 = three * i
         j3 = three * j
-        dx = x[i3] - x[j3]
-        dy = x[i3 + one] - x[j3 + one]
-        dz = x[i3 + two] - x[j3 + two]
         length2 = dx * dx + dy * dy + dz * dz
         if length2 >= distance * distance or length2 < 1e-24:
             continue
@@ -659,7 +699,7 @@ def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
             if count[i] > 0:
                 for d in range(3):
                     k = three * i + np.uint64(d)
-                    x[k] += shift[k] / count[i]
+                    x[lanes * i + np.uint64(d)] += shift[k] / count[i]
                     shift[k] = 0.0
                 count[i] = 0
 
@@ -754,9 +794,9 @@ def _collide_capsules(
 ):
     """Push the candidate particles of every capsule (see `capsule_candidates`) out of it
     with friction; add m * correction to impulses, leaving out (and from the velocity) the
-    overlap already present at the substep's start. Positions, substep start and impulses
-    are flattened to (3N,)."""
-    one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
+    overlap already present at the substep's start. Positions and substep start are the
+    padded flat (LANES N,) arrays, impulses (3N,)."""
+    one, two, three, lanes = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(LANES)
     num_caps = caps_now.shape[0]
     for k in range(num_caps):
         ax, ay, az = caps_now[k, 0], caps_now[k, 1], caps_now[k, 2]
@@ -771,7 +811,7 @@ def _collide_capsules(
         reach_before = caps_before[k, 6] + thickness
         for c in range(np.uint64(num_candidates[k])):
             i = np.uint64(candidates[k, c])
-            ix, iy, iz = three * i, three * i + one, three * i + two
+            ix, iy, iz = lanes * i, lanes * i + one, lanes * i + two
             x, y, z = x_flat[ix], x_flat[iy], x_flat[iz]
             px, py, pz = x - ax, y - ay, z - az
             u = min(max((px * sx + py * sy + pz * sz) * inverse_length2, 0.0), 1.0)
@@ -815,9 +855,9 @@ def _collide_capsules(
                 x -= scale * rx
                 y -= scale * ry
                 z -= scale * rz
-            impulses[ix] += mass[i] * (x - x_flat[ix] - carried * nx)
-            impulses[iy] += mass[i] * (y - x_flat[iy] - carried * ny)
-            impulses[iz] += mass[i] * (z - x_flat[iz] - carried * nz)
+            impulses[three * i + np.uint64(0)] += mass[i] * (x - x_flat[ix] - carried * nx)
+            impulses[three * i + np.uint64(1)] += mass[i] * (y - x_flat[iy] - carried * ny)
+            impulses[three * i + np.uint64(2)] += mass[i] * (z - x_flat[iz] - carried * nz)
             x_flat[ix] = x
             x_flat[iy] = y
             x_flat[iz] = z
@@ -825,27 +865,34 @@ def _collide_capsules(
 
 @njit(cache=True)
 def _finish_and_predict(x, v, x0, gravity_h, decay, h, finish, predict):
-    """If `finish`, end a substep: velocities `v` [m/s] from the displacement since the
-    substep's start `x0` [m]. If `predict`, start the next: remember the positions `x`
-    [m], apply gravity and damping, move. All three are flattened to (3N,).
+    """If `finish`, end a substep: velocities `v` (3N,) [m/s] from the displacement since
+    the substep's start `x0` [m]. If `predict`, start the next: remember the positions `x`
+    [m], apply gravity and damping, move. `x` and `x0` are padded flat (LANES N,).
 
-    Pinned particles are predicted too (branch-free loops over the flat arrays): their
-    positions are set to their targets before anything reads them, and their velocities
-    come from the next finish."""
+    Pinned particles are predicted too (branch-free loops): their positions are set to
+    their targets before anything reads them, and their velocities come from the next
+    finish."""
     inverse_h = 1.0 / h
-    three = np.uint64(3)
-    if not predict:
-        for k in range(np.uint64(x.shape[0])):
-            v[k] = (x[k] - x0[k]) * inverse_h
-        return
-    for i in range(np.uint64(x.shape[0]) // three):
+    three, lanes = np.uint64(3), np.uint64(LANES)
+    for i in range(np.uint64(v.shape[0]) // three):
         for d in range(3):
-            k = three * i + np.uint64(d)
-            velocity = (x[k] - x0[k]) * inverse_h if finish else v[k]
-            velocity = (velocity + gravity_h[d]) * decay
-            x0[k] = x[k]
-            x[k] += velocity * h
-            v[k] = velocity
+            k = lanes * i + np.uint64(d)
+            kv = three * i + np.uint64(d)
+            velocity = (x[k] - x0[k]) * inverse_h if finish else v[kv]
+            if predict:
+                velocity = (velocity + gravity_h[d]) * decay
+                x0[k] = x[k]
+                x[k] += velocity * h
+            v[kv] = velocity
+
+
+@njit(cache=True)
+def _padded_lanes(num: int) -> np.ndarray:
+    """Zeros (LANES num,) starting on a 32-byte boundary, so that no particle's lanes
+    straddle a cache line (6% of the sweep's time otherwise)."""
+    buffer = np.zeros(LANES * num + LANES)
+    skip = ((-buffer.ctypes.data) % 32) // 8
+    return buffer[skip : skip + LANES * num]
 
 
 @njit(cache=True)
@@ -907,7 +954,6 @@ def step_cloth(
     h = dt / substeps
     decay = np.exp(-damping * h)
     gravity_h = gravity * h
-    substep_start = np.empty_like(positions)
     impulses = np.zeros_like(positions)
     caps_before = capsules_start.copy()
     caps_now = np.empty_like(capsules_start)
@@ -923,10 +969,13 @@ def step_cloth(
         positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
     )
 
-    # Flat (3N,) views for the per-substep kernels, made once per step.
-    x = positions.reshape(-1)
+    # The substep kernels' arrays: positions padded to LANES per particle, the rest flat.
+    x = _padded_lanes(num)
+    x0 = _padded_lanes(num)
+    for i in range(num):
+        for d in range(3):
+            x[LANES * i + d] = positions[i, d]
     v = velocities.reshape(-1)
-    x0 = substep_start.reshape(-1)
     impulse_flat = impulses.reshape(-1)
     _finish_and_predict(x, v, x0, gravity_h, decay, h, False, True)
     for sub in range(substeps):
@@ -939,7 +988,7 @@ def step_cloth(
         for p in range(pinned_indices.shape[0]):
             i = pinned_indices[p]
             for d in range(3):
-                positions[i, d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
+                x[LANES * i + d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
 
         first = 0 if sub % bending_interval == 0 else num_bending
         _solve_distance_constraints(x, offset_i, offset_j, con_rest, share_i, share_j, first)
@@ -966,5 +1015,6 @@ def step_cloth(
 
     for i in range(num):
         for d in range(3):
+            positions[i, d] = x[LANES * i + d]
             contact_forces[i, d] = impulses[i, d] / (h * dt)
     return pairs.shape[0]
