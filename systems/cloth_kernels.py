@@ -865,25 +865,27 @@ def _collide_capsules(
 
 @njit(cache=True)
 def _finish_and_predict(x, v, x0, gravity_h, decay, h, finish, predict):
-    """If `finish`, end a substep: velocities `v` (3N,) [m/s] from the displacement since
-    the substep's start `x0` [m]. If `predict`, start the next: remember the positions `x`
-    [m], apply gravity and damping, move. `x` and `x0` are padded flat (LANES N,).
+    """If `finish`, end a substep: velocities `v` [m/s] from the displacement since the
+    substep's start `x0` [m]. If `predict`, start the next: remember the positions `x`
+    [m], apply gravity and damping, move. All three are padded flat (LANES N,); the
+    padding lane stays 0.
 
     Pinned particles are predicted too (branch-free loops): their positions are set to
     their targets before anything reads them, and their velocities come from the next
     finish."""
     inverse_h = 1.0 / h
-    three, lanes = np.uint64(3), np.uint64(LANES)
-    for i in range(np.uint64(v.shape[0]) // three):
-        for d in range(3):
+    lanes = np.uint64(LANES)
+    gravity_lanes = np.zeros(LANES)
+    gravity_lanes[:3] = gravity_h
+    for i in range(np.uint64(x.shape[0]) // lanes):
+        for d in range(LANES):
             k = lanes * i + np.uint64(d)
-            kv = three * i + np.uint64(d)
-            velocity = (x[k] - x0[k]) * inverse_h if finish else v[kv]
+            velocity = (x[k] - x0[k]) * inverse_h if finish else v[k]
             if predict:
-                velocity = (velocity + gravity_h[d]) * decay
+                velocity = (velocity + gravity_lanes[d]) * decay
                 x0[k] = x[k]
                 x[k] += velocity * h
-            v[kv] = velocity
+            v[k] = velocity
 
 
 @njit(cache=True)
@@ -969,13 +971,14 @@ def step_cloth(
         positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
     )
 
-    # The substep kernels' arrays: positions padded to LANES per particle, the rest flat.
+    # The substep kernels' arrays: positions and velocities padded to LANES per particle.
     x = _padded_lanes(num)
     x0 = _padded_lanes(num)
+    v = _padded_lanes(num)
     for i in range(num):
         for d in range(3):
             x[LANES * i + d] = positions[i, d]
-    v = velocities.reshape(-1)
+            v[LANES * i + d] = velocities[i, d]
     impulse_flat = impulses.reshape(-1)
     _finish_and_predict(x, v, x0, gravity_h, decay, h, False, True)
     for sub in range(substeps):
@@ -1016,5 +1019,6 @@ def step_cloth(
     for i in range(num):
         for d in range(3):
             positions[i, d] = x[LANES * i + d]
+            velocities[i, d] = v[LANES * i + d]
             contact_forces[i, d] = impulses[i, d] / (h * dt)
     return pairs.shape[0]
