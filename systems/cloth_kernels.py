@@ -572,6 +572,55 @@ def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
     return share_i, share_j
 
 
+class _Lanes:
+    """LLVM IR for a particle's LANES doubles (numba has no vector types): loads, stores
+    and the scalar and lane-wise operations the projections below need."""
+
+    def __init__(self, context, builder, array_type, array_value):
+        self.builder = builder
+        self.data = context.make_array(array_type)(context, builder, array_value).data
+        self.double = ir.DoubleType()
+        self.vector = ir.VectorType(self.double, LANES)
+        module = builder.module
+        self.fma = cgutils.get_or_insert_function(
+            module, ir.FunctionType(self.double, [self.double] * 3), "llvm.fma.f64"
+        )
+        self.fma_lanes = cgutils.get_or_insert_function(
+            module, ir.FunctionType(self.vector, [self.vector] * 3), f"llvm.fma.v{LANES}f64"
+        )
+        self.sqrt = cgutils.get_or_insert_function(
+            module, ir.FunctionType(self.double, [self.double]), "llvm.sqrt.f64"
+        )
+
+    def pointer(self, offset):
+        return self.builder.bitcast(self.builder.gep(self.data, [offset]), self.vector.as_pointer())
+
+    def load(self, pointer):
+        # 8-byte alignment declared: correct for any array, fast for 32-byte aligned rows.
+        return self.builder.load(pointer, align=8)
+
+    def store(self, value, pointer):
+        self.builder.store(value, pointer, align=8)
+
+    def components(self, value):
+        return [
+            self.builder.extract_element(value, ir.Constant(ir.IntType(32), k)) for k in range(3)
+        ]
+
+    def splat(self, value):
+        undefined = ir.Constant(self.vector, None)
+        first = self.builder.insert_element(undefined, value, ir.Constant(ir.IntType(32), 0))
+        zeros = ir.Constant(ir.VectorType(ir.IntType(32), LANES), [0] * LANES)
+        return self.builder.shuffle_vector(first, undefined, zeros)
+
+    def constant(self, value):
+        return ir.Constant(self.double, value)
+
+
+def _flat_positions(x) -> bool:
+    return isinstance(x, types.Array) and x.ndim == 1 and x.layout == "C"
+
+
 @intrinsic
 def _project_distance(typingctx, x, i, j, rest, share_i, share_j):
     """XPBD projection of one distance constraint with lambda starting at 0: the particles
@@ -582,52 +631,62 @@ def _project_distance(typingctx, x, i, j, rest, share_i, share_j):
     for bit those of `x[i + d] += share_i * s * dx` per coordinate:
     `length2 = fma(dz, dz, fma(dx, dx, dy * dy))`, `s = rest / sqrt(length2) - 1`,
     `x_i = fma(share_i * s, d, x_i)`, `x_j = fma(-share_j * s, d, x_j)`; nothing moves if
-    `length2 < 1e-24`. (numba has no vector types, so this is written in LLVM IR.)
+    `length2 < 1e-24`.
     """
-    if not (isinstance(x, types.Array) and x.ndim == 1 and x.layout == "C"):
+    if not _flat_positions(x):
         return None
-    sig = types.void(x, i, j, rest, share_i, share_j)
 
     def codegen(context, builder, signature, args):
         x_value, i_value, j_value, rest_value, share_i_value, share_j_value = args
-        data = context.make_array(signature.args[0])(context, builder, x_value).data
-        double = ir.DoubleType()
-        lanes = ir.VectorType(double, LANES)
-        fma = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(double, [double] * 3), "llvm.fma.f64"
-        )
-        fma_lanes = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(lanes, [lanes] * 3), f"llvm.fma.v{LANES}f64"
-        )
-        sqrt = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(double, [double]), "llvm.sqrt.f64"
-        )
-        pointer_i = builder.bitcast(builder.gep(data, [i_value]), lanes.as_pointer())
-        pointer_j = builder.bitcast(builder.gep(data, [j_value]), lanes.as_pointer())
-        # 8-byte alignment declared: correct for any array, fast for 32-byte aligned rows.
-        end_i = builder.load(pointer_i, align=8)
-        end_j = builder.load(pointer_j, align=8)
+        lanes = _Lanes(context, builder, signature.args[0], x_value)
+        pointer_i, pointer_j = lanes.pointer(i_value), lanes.pointer(j_value)
+        end_i, end_j = lanes.load(pointer_i), lanes.load(pointer_j)
         d = builder.fsub(end_i, end_j)
-        dx, dy, dz = (builder.extract_element(d, ir.Constant(ir.IntType(32), k)) for k in range(3))
-        length2 = builder.call(fma, [dz, dz, builder.call(fma, [dx, dx, builder.fmul(dy, dy)])])
-        degenerate = builder.fcmp_ordered("<", length2, ir.Constant(double, 1e-24))
+        dx, dy, dz = lanes.components(d)
+        length2 = builder.call(
+            lanes.fma, [dz, dz, builder.call(lanes.fma, [dx, dx, builder.fmul(dy, dy)])]
+        )
+        degenerate = builder.fcmp_ordered("<", length2, lanes.constant(1e-24))
         with builder.if_then(builder.not_(degenerate), likely=True):
-            ratio = builder.fdiv(rest_value, builder.call(sqrt, [length2]))
-            s = builder.fadd(ratio, ir.Constant(double, -1.0))
-            undefined = ir.Constant(lanes, None)
-            broadcast = ir.Constant(ir.VectorType(ir.IntType(32), LANES), [0] * LANES)
-
-            def splat(value):
-                first = builder.insert_element(undefined, value, ir.Constant(ir.IntType(32), 0))
-                return builder.shuffle_vector(first, undefined, broadcast)
-
-            step_i = splat(builder.fmul(share_i_value, s))
-            step_j = splat(builder.fneg(builder.fmul(share_j_value, s)))
-            builder.store(builder.call(fma_lanes, [step_i, d, end_i]), pointer_i, align=8)
-            builder.store(builder.call(fma_lanes, [step_j, d, end_j]), pointer_j, align=8)
+            ratio = builder.fdiv(rest_value, builder.call(lanes.sqrt, [length2]))
+            s = builder.fadd(ratio, lanes.constant(-1.0))
+            step_i = lanes.splat(builder.fmul(share_i_value, s))
+            step_j = lanes.splat(builder.fneg(builder.fmul(share_j_value, s)))
+            lanes.store(builder.call(lanes.fma_lanes, [step_i, d, end_i]), pointer_i)
+            lanes.store(builder.call(lanes.fma_lanes, [step_j, d, end_j]), pointer_j)
         return context.get_dummy_value()
 
-    return sig, codegen
+    return types.void(x, i, j, rest, share_i, share_j), codegen
+
+
+@intrinsic
+def _pull_tether(typingctx, x, i, anchor, length):
+    """Move the particle at offset i (a multiple of LANES) of the padded flat positions x
+    back to `length` [m] from the one at offset `anchor` if it is farther, with one 4-lane
+    load and store. Bit for bit the scalar code's (no fused operations):
+    `distance2 = (dx * dx + dy * dy) + dz * dz`, `x_i += (length / sqrt(distance2) - 1) d`.
+    """
+    if not _flat_positions(x):
+        return None
+
+    def codegen(context, builder, signature, args):
+        x_value, i_value, anchor_value, length_value = args
+        lanes = _Lanes(context, builder, signature.args[0], x_value)
+        pointer_i = lanes.pointer(i_value)
+        end_i = lanes.load(pointer_i)
+        d = builder.fsub(end_i, lanes.load(lanes.pointer(anchor_value)))
+        dx, dy, dz = lanes.components(d)
+        distance2 = builder.fadd(
+            builder.fadd(builder.fmul(dx, dx), builder.fmul(dy, dy)), builder.fmul(dz, dz)
+        )
+        slack = builder.fcmp_ordered("<=", distance2, builder.fmul(length_value, length_value))
+        with builder.if_then(builder.not_(slack), likely=False):
+            ratio = builder.fdiv(length_value, builder.call(lanes.sqrt, [distance2]))
+            s = lanes.splat(builder.fadd(ratio, lanes.constant(-1.0)))
+            lanes.store(builder.fadd(end_i, builder.fmul(s, d)), pointer_i)
+        return context.get_dummy_value()
+
+    return types.void(x, i, anchor, length), codegen
 
 
 @njit(cache=True)
@@ -642,22 +701,11 @@ def _solve_distance_constraints(x, offset_i, offset_j, rest, share_i, share_j, f
 
 @njit(cache=True)
 def _solve_tethers(x, particle, anchor, length):
-    """Pull each tethered particle back within its tether length of its anchor (`x`: the
-    padded flat positions (LANES N,) [m])."""
-    one, two, lanes = np.uint64(1), np.uint64(2), np.uint64(LANES)
+    """Pull each tethered particle back within its tether length of its anchor (see
+    `_pull_tether`; `x`: the padded flat positions (LANES N,) [m])."""
+    lanes = np.uint64(LANES)
     for t in range(np.uint64(particle.shape[0])):
-        i = lanes * np.uint64(particle[t])
-        a = lanes * np.uint64(anchor[t])
-        dx = x[i] - x[a]
-        dy = x[i + one] - x[a + one]
-        dz = x[i + two] - x[a + two]
-        distance2 = dx * dx + dy * dy + dz * dz
-        if distance2 <= length[t] * length[t]:
-            continue
-        s = length[t] / np.sqrt(distance2) - 1.0
-        x[i] += s * dx
-        x[i + one] += s * dy
-        x[i + two] += s * dz
+        _pull_tether(x, lanes * np.uint64(particle[t]), lanes * np.uint64(anchor[t]), length[t])
 
 
 @njit(cache=True)
@@ -890,9 +938,9 @@ def _finish_and_predict(x, v, x0, gravity_h, decay, h, finish, predict):
 
 @njit(cache=True)
 def _padded_lanes(num: int) -> np.ndarray:
-    """Zeros (LANES num,) starting on a 32-byte boundary, so that no particle's lanes
-    straddle a cache line (6% of the sweep's time otherwise)."""
-    buffer = np.zeros(LANES * num + LANES)
+    """An uninitialized (LANES num,) array starting on a 32-byte boundary, so that no
+    particle's lanes straddle a cache line (6% of the sweep's time otherwise)."""
+    buffer = np.empty(LANES * num + LANES)
     skip = ((-buffer.ctypes.data) % 32) // 8
     return buffer[skip : skip + LANES * num]
 
@@ -979,6 +1027,9 @@ def step_cloth(
         for d in range(3):
             x[LANES * i + d] = positions[i, d]
             v[LANES * i + d] = velocities[i, d]
+        for d in range(3, LANES):
+            x[LANES * i + d] = 0.0
+            v[LANES * i + d] = 0.0
     impulse_flat = impulses.reshape(-1)
     _finish_and_predict(x, v, x0, gravity_h, decay, h, False, True)
     for sub in range(substeps):
