@@ -808,10 +808,24 @@ def capsule_candidates(
             )
             boxes[k, d] = min(ends) - grow
             boxes[k, 3 + d] = max(ends) + grow
+    # Most particles are far from the limb: one test against the union of the boxes first.
+    union = np.empty(6)
+    for d in range(3):
+        union[d] = np.min(boxes[:, d]) if num_caps > 0 else np.inf
+        union[3 + d] = np.max(boxes[:, 3 + d]) if num_caps > 0 else -np.inf
     for i in range(num):
         if inverse_mass[i] <= 0.0:
             continue
         x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+        if not (
+            (x >= union[0])
+            & (y >= union[1])
+            & (z >= union[2])
+            & (x <= union[3])
+            & (y <= union[4])
+            & (z <= union[5])
+        ):
+            continue
         for k in range(num_caps):
             inside = (
                 (x >= boxes[k, 0])
@@ -1071,5 +1085,8 @@ def step_cloth(
         for d in range(3):
             positions[i, d] = x[LANES * i + d]
             velocities[i, d] = v[LANES * i + d]
-            contact_forces[i, d] = impulses[i, d] / (h * dt)
+            # Impulses are +0 or non-zero (they start at +0 and are sums), so the division
+            # can be skipped for the particles out of contact, most of them.
+            impulse = impulses[i, d]
+            contact_forces[i, d] = impulse / (h * dt) if impulse != 0.0 else 0.0
     return pairs.shape[0]
