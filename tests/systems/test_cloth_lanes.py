@@ -1,0 +1,92 @@
+"""The 4-lane substep kernels of `systems.cloth_kernels` on hand-made particles: each
+projection lands where its formula says, the padding lane stays 0, and the buffers are
+aligned."""
+
+import numpy as np
+import pytest
+
+from systems.cloth_kernels import (
+    LANES,
+    _padded_lanes,
+    _solve_distance_constraints,
+    _solve_tethers,
+)
+
+
+def padded(points) -> np.ndarray:
+    """Points (N, 3) [m] as padded flat positions (LANES N,)."""
+    points = np.asarray(points, dtype=float)
+    x = _padded_lanes(len(points))
+    x.reshape(-1, LANES)[:, :3] = points
+    x.reshape(-1, LANES)[:, 3:] = 0.0
+    return x
+
+
+def unpadded(x: np.ndarray) -> np.ndarray:
+    return x.reshape(-1, LANES)[:, :3]
+
+
+def offsets(*indices) -> np.ndarray:
+    return LANES * np.asarray(indices, dtype=np.uint32)
+
+
+@pytest.mark.parametrize("num", [1, 2, 3, 17, 2671])
+def test_padded_buffers_start_on_a_32_byte_boundary(num):
+    dut = _padded_lanes(num)
+    assert dut.shape == (LANES * num,)
+    assert dut.ctypes.data % 32 == 0
+
+
+def test_an_inextensible_constraint_restores_its_rest_length_about_the_centre():
+    start = np.array([[0.0, 0.0, 0.0], [0.03, 0.04, 0.0]])  # 5 cm apart
+    x = padded(start)
+    rest = np.array([0.02])
+    _solve_distance_constraints(
+        x, offsets(0), offsets(1), rest, np.array([0.5]), np.array([0.5]), 0
+    )
+    moved = unpadded(x)
+    np.testing.assert_allclose(np.linalg.norm(moved[1] - moved[0]), 0.02, rtol=1e-14)
+    np.testing.assert_allclose(moved.mean(axis=0), start.mean(axis=0), atol=1e-16)
+    direction = (start[1] - start[0]) / 0.05
+    np.testing.assert_allclose((moved[1] - moved[0]) / 0.02, direction, rtol=1e-13)
+    assert np.all(x.reshape(-1, LANES)[:, 3] == 0.0)
+
+
+def test_a_zero_share_end_stays_and_the_other_takes_all():
+    x = padded([[0.0, 0.0, 1.0], [0.0, 0.0, 0.97]])
+    _solve_distance_constraints(
+        x, offsets(0), offsets(1), np.array([0.02]), np.zeros(1), np.ones(1), 0
+    )
+    np.testing.assert_array_equal(unpadded(x)[0], [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(unpadded(x)[1], [0.0, 0.0, 0.98], atol=1e-15)
+
+
+def test_coincident_ends_are_left_alone():
+    x = padded([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3]])
+    before = x.copy()
+    _solve_distance_constraints(
+        x, offsets(0), offsets(1), np.array([0.02]), np.full(1, 0.5), np.full(1, 0.5), 0
+    )
+    np.testing.assert_array_equal(x, before)
+
+
+def test_the_sweep_starts_at_first_and_runs_in_order():
+    # Constraint 0 (skipped) would move particle 0; constraint 1 moves particle 2, and
+    # constraint 2, moving particle 3, sees where 1 put it (Gauss-Seidel).
+    x = padded([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    rest = np.full(3, 0.05)
+    share_i = np.array([1.0, 0.0, 0.0])
+    share_j = np.array([0.0, 1.0, 1.0])
+    _solve_distance_constraints(x, offsets(0, 1, 2), offsets(1, 2, 3), rest, share_i, share_j, 1)
+    np.testing.assert_allclose(unpadded(x)[:, 0], [0.0, 0.1, 0.15, 0.2], atol=1e-15)
+
+
+def test_a_stretched_tether_is_pulled_back_to_its_length_and_a_slack_one_is_not():
+    anchor = [0.0, 0.0, 1.0]
+    x = padded([anchor, [0.0, 0.3, 0.6], [0.01, 0.0, 0.95]])  # 0.5 m and 0.051 m away
+    _solve_tethers(x, np.array([1, 2]), np.array([0, 0]), np.array([0.4, 0.1]))
+    moved = unpadded(x)
+    np.testing.assert_array_equal(moved[0], anchor)
+    np.testing.assert_allclose(moved[1], [0.0, 0.24, 0.68], atol=1e-15)
+    np.testing.assert_array_equal(moved[2], [0.01, 0.0, 0.95])
+    assert np.all(x.reshape(-1, LANES)[:, 3] == 0.0)
