@@ -47,12 +47,13 @@ class ClothParams:
             `cloth_kernels.soft_bending_interval`). 2 makes the T-shirt step 10-15% faster
             and under the benchmark's arm push leaves its per-step largest, 99.9th and
             99th percentile edge strains as they are (0.161, 0.100, 0.052 against 0.164,
-            0.099, 0.052), but it is off by default: with it, the proposed controller
-            stalled in 7 of 43 T-shirt trials of Table I that succeed with 1. The stalls
-            follow the damping (k = 2 leaves the cloth less damped): at k = 2 with
-            damping 2 all 7 pass, at k = 1 with damping 0.5 six of them stall. A
-            jacket's stiffer bending (1e-2 m/N) keeps k = 1 anyway: at k = 2 its swing
-            kept 6 times the kinetic energy after 3 s.
+            0.099, 0.052), but it is off by default because it changes what the limb
+            feels: an arm pushed 10 cm into a hanging T-shirt and then held feels 40%
+            more steady contact force over the last second (the author's T-shirt 0.080
+            against 0.057 N, the generated one 0.038 against 0.026 N), and the proposed
+            controller stalled in 7 of 43 T-shirt trials of Table I that succeed with
+            1. A jacket's stiffer bending (1e-2 m/N) keeps k = 1 anyway: at k = 2 its
+            swing kept 6 times the kinetic energy after 3 s.
         damping: [1/s] velocity decay rate applied to every free particle.
         friction: Coulomb friction coefficient between cloth and capsules [-].
         thickness: [m] gap kept between particles and capsule surfaces.
