@@ -631,7 +631,7 @@ def _project_distance(typingctx, x, i, j, rest, share_i, share_j):
     shares of `(rest - length)` along it, each with one 4-lane load and store.
 
     The arithmetic is that of the scalar loop it replaced as compiled with FMA (x86-64
-    since Haswell), so results are bit for bit the same, 9% sooner:
+    since Haswell), so results are bit for bit the same; the sweep takes 9% less time:
     `length2 = fma(dz, dz, fma(dx, dx, dy * dy))`, `s = rest / sqrt(length2) - 1`,
     `x_i = fma(share_i * s, d, x_i)`, `x_j = fma(-share_j * s, d, x_j)`; nothing moves if
     `length2 < 1e-24`.
