@@ -930,10 +930,12 @@ def _collide_capsules(
 
 @njit(cache=True)
 def _finish_and_predict(x, v, x0, gravity_h, decay, h, finish, predict):
-    """If `finish`, end a substep: velocities `v` [m/s] from the displacement since the
+    """If `finish`, end a substep: velocities [m/s] from the displacement since the
     substep's start `x0` [m]. If `predict`, start the next: remember the positions `x`
     [m], apply gravity and damping, move. All three are padded flat (LANES N,); the
-    padding lane stays 0.
+    padding lane stays 0. `v` is read only when not finishing (a step's first prediction)
+    and written only when not predicting (its last finish): within a step the velocity is
+    `(x - x0) / h`, so storing it would only cost memory traffic.
 
     Pinned particles are predicted too (branch-free loops): their positions are set to
     their targets before anything reads them, and their velocities come from the next
@@ -950,7 +952,8 @@ def _finish_and_predict(x, v, x0, gravity_h, decay, h, finish, predict):
                 velocity = (velocity + gravity_lanes[d]) * decay
                 x0[k] = x[k]
                 x[k] += velocity * h
-            v[k] = velocity
+            else:
+                v[k] = velocity
 
 
 @njit(cache=True)
