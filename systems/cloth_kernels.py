@@ -715,18 +715,18 @@ def _solve_tethers(x, particle, anchor, length):
 def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
     """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle.
 
-    `x` is the padded flat positions (LANES N,) [m]. `shift` (3N,) and `count` (N,) are
-    zero on entry and left zero on return (only the pairs' particles are touched, so the
-    pass costs nothing for the rest of the cloth)."""
-    one, two, three, lanes = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(LANES)
+    `x` is the padded flat positions (LANES N,) [m]; `shift` (LANES N,) and `count` (N,)
+    are zero on entry and left zero on return (only the pairs' particles are touched, so
+    the pass costs nothing for the rest of the cloth)."""
+    one, two, lanes = np.uint64(1), np.uint64(2), np.uint64(LANES)
     for p in range(np.uint64(pairs.shape[0])):
         i = np.uint64(pairs[p, 0])
         j = np.uint64(pairs[p, 1])
-        dx = x[lanes * i] - x[lanes * j]
-        dy = x[lanes * i + one] - x[lanes * j + one]
-        dz = x[lanes * i + two] - x[lanes * j + two]
-        i3 = three * i
-        j3 = three * j
+        i4 = lanes * i
+        j4 = lanes * j
+        dx = x[i4] - x[j4]
+        dy = x[i4 + one] - x[j4 + one]
+        dz = x[i4 + two] - x[j4 + two]
         length2 = dx * dx + dy * dy + dz * dz
         if length2 >= distance * distance or length2 < 1e-24:
             continue
@@ -736,12 +736,12 @@ def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
             continue
         length = np.sqrt(length2)
         s = (distance - length) / ((wi + wj) * length)
-        shift[i3] += wi * s * dx
-        shift[i3 + one] += wi * s * dy
-        shift[i3 + two] += wi * s * dz
-        shift[j3] -= wj * s * dx
-        shift[j3 + one] -= wj * s * dy
-        shift[j3 + two] -= wj * s * dz
+        shift[i4] += wi * s * dx
+        shift[i4 + one] += wi * s * dy
+        shift[i4 + two] += wi * s * dz
+        shift[j4] -= wj * s * dx
+        shift[j4 + one] -= wj * s * dy
+        shift[j4 + two] -= wj * s * dz
         count[i] += 1
         count[j] += 1
     for p in range(np.uint64(pairs.shape[0])):
@@ -749,8 +749,8 @@ def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
             i = np.uint64(pairs[p, end])
             if count[i] > 0:
                 for d in range(3):
-                    k = three * i + np.uint64(d)
-                    x[lanes * i + np.uint64(d)] += shift[k] / count[i]
+                    k = lanes * i + np.uint64(d)
+                    x[k] += shift[k] / count[i]
                     shift[k] = 0.0
                 count[i] = 0
 
@@ -859,9 +859,9 @@ def _collide_capsules(
 ):
     """Push the candidate particles of every capsule (see `capsule_candidates`) out of it
     with friction; add m * correction to impulses, leaving out (and from the velocity) the
-    overlap already present at the substep's start. Positions and substep start are the
-    padded flat (LANES N,) arrays, impulses (3N,)."""
-    one, two, three, lanes = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(LANES)
+    overlap already present at the substep's start. Positions, substep start and impulses
+    are padded flat (LANES N,) arrays."""
+    one, two, lanes = np.uint64(1), np.uint64(2), np.uint64(LANES)
     num_caps = caps_now.shape[0]
     for k in range(num_caps):
         ax, ay, az = caps_now[k, 0], caps_now[k, 1], caps_now[k, 2]
@@ -920,9 +920,9 @@ def _collide_capsules(
                 x -= scale * rx
                 y -= scale * ry
                 z -= scale * rz
-            impulses[three * i + np.uint64(0)] += mass[i] * (x - x_flat[ix] - carried * nx)
-            impulses[three * i + np.uint64(1)] += mass[i] * (y - x_flat[iy] - carried * ny)
-            impulses[three * i + np.uint64(2)] += mass[i] * (z - x_flat[iz] - carried * nz)
+            impulses[ix] += mass[i] * (x - x_flat[ix] - carried * nx)
+            impulses[iy] += mass[i] * (y - x_flat[iy] - carried * ny)
+            impulses[iz] += mass[i] * (z - x_flat[iz] - carried * nz)
             x_flat[ix] = x
             x_flat[iy] = y
             x_flat[iz] = z
@@ -1024,7 +1024,6 @@ def step_cloth(
     h = dt / substeps
     decay = np.exp(-damping * h)
     gravity_h = gravity * h
-    impulses = np.zeros_like(positions)
     caps_before = capsules_start.copy()
     caps_now = np.empty_like(capsules_start)
 
@@ -1033,16 +1032,17 @@ def step_cloth(
         radius = self_collision_search_radius(velocities, inverse_mass, dt, self_collision_distance)
         exclusion = SELF_COLLISION_EXCLUSION * self_collision_distance
         pairs = self_collision_pairs(positions, rest_positions, radius, exclusion)
-    shift = np.zeros(positions.size)
     count = np.zeros(num, np.int64)
     candidates, num_candidates = capsule_candidates(
         positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
     )
 
-    # The substep kernels' arrays: positions and velocities padded to LANES per particle.
+    # The substep kernels' arrays, all padded to LANES per particle.
     x = _padded_lanes(num)
     x0 = _padded_lanes(num)
     v = _padded_lanes(num)
+    impulses = np.zeros(LANES * num)
+    shift = np.zeros(LANES * num)
     for i in range(num):
         for d in range(3):
             x[LANES * i + d] = positions[i, d]
@@ -1050,7 +1050,6 @@ def step_cloth(
         for d in range(3, LANES):
             x[LANES * i + d] = 0.0
             v[LANES * i + d] = 0.0
-    impulse_flat = impulses.reshape(-1)
     _finish_and_predict(x, v, x0, gravity_h, decay, h, False, True)
     for sub in range(substeps):
         fraction = (sub + 1) / substeps
@@ -1079,7 +1078,7 @@ def step_cloth(
                 caps_before,
                 thickness,
                 friction,
-                impulse_flat,
+                impulses,
                 candidates,
                 num_candidates,
             )
@@ -1093,6 +1092,6 @@ def step_cloth(
             velocities[i, d] = v[LANES * i + d]
             # Impulses are +0 or non-zero (they start at +0 and are sums), so the division
             # can be skipped for the particles out of contact, most of them.
-            impulse = impulses[i, d]
+            impulse = impulses[LANES * i + d]
             contact_forces[i, d] = impulse / (h * dt) if impulse != 0.0 else 0.0
     return pairs.shape[0]
