@@ -4,7 +4,7 @@
 
 For every garment (the real ones of ../shared/garments scaled by 1.4, the T-shirt and the
 shorts pinned at their highest loop (collar, waistband), the jacket and the sleeve sheet at
-the vertices within 3 cm of their top; the generated ones of models/garments.py at their
+the vertices within 3 cm of their top; the generated ones of models/garments/ at their
 default pins), the garment settles under gravity from rest while an arm of three capsules
 (hand, forearm, upper arm; radii 3.5, 4 and 5 cm) pushes horizontally into it at 0.3 m/s,
 aimed at its centroid. Both implementations step the same scenario on one core, taking

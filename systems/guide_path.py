@@ -17,10 +17,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-
-def loop_centroid(vertex_positions: np.ndarray, loop: np.ndarray) -> np.ndarray:
-    """Mean (3,) [m] of the vertices (N, 3) [m] indexed by `loop`."""
-    return vertex_positions[loop].mean(axis=0)
+from models.garments import loop_centroid
 
 
 def checked_loop(loop, num_vertices: int, name: str) -> np.ndarray:

@@ -2,7 +2,7 @@
 # description: `python -m models.garments inspect models/garment_descriptions/tshirt_m.yaml`.
 # Scaled by 1.4 as in the author's own simulations and moved so that the top of the collar is
 # at z = 0 on the z axis and the sleeves lie along x, like the generated garments
-# (models/garments.py).
+# (models/garments/).
 mesh: ../../../shared/garments/tshirt_m.obj
 name: tshirt_m
 scale: 1.4

@@ -23,9 +23,15 @@ from models.garments import (
     make_tshirt,
     make_tube,
     render_garment,
-    rotation_from_rpy_deg,
 )
 from tests.conftest import REPO_ROOT
+
+
+def rotation_from_rpy_deg(rpy_deg) -> np.ndarray:
+    from pydrake.math import RollPitchYaw
+
+    return RollPitchYaw(np.deg2rad(rpy_deg)).ToRotationMatrix().matrix()
+
 
 EXPECTED_LOOPS = {
     "tube": ({"entry", "exit"}, set()),
@@ -226,18 +232,6 @@ def test_obj_import_applies_scale_then_pose(shared_garments):
     )
     expected = 1.4 * plain.vertices @ rotation_from_rpy_deg(rpy).T + translation
     np.testing.assert_allclose(dut.vertices, expected, atol=1e-12)
-    # The jacket file is y-up: rolled 90 degrees about x, its cuffs are above its hem.
-    rotation = rotation_from_rpy_deg((90, 0, 0))
-    np.testing.assert_allclose(rotation @ [0, 1, 0], [0, 0, 1], atol=1e-12)
-
-
-def test_rotation_matches_drake_roll_pitch_yaw():
-    from pydrake.math import RollPitchYaw
-
-    rpy = np.array([10.0, -35.0, 120.0])
-    np.testing.assert_allclose(
-        rotation_from_rpy_deg(rpy), RollPitchYaw(np.deg2rad(rpy)).ToRotationMatrix().matrix()
-    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,206 @@
+"""OBJ garments a user brings, and garment description YAML files around them."""
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from models.garments.checks import GarmentError, boundary_loops, check_cloth_mesh
+from models.garments.garment import Garment
+from models.garments.generators import GENERATORS
+
+
+def _read_obj_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (N, 3) and triangles (F, 3) of an OBJ file, with UV/normal seams merged.
+
+    trimesh parses the file; statements it does not know (the non-standard `ms`, `ts`, `tm`,
+    `ny` lines of some exporters) and material references are skipped.
+    """
+    if not path.is_file():
+        raise GarmentError(f"garment mesh not found: {path}")
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as error:
+        raise GarmentError(f"cannot read garment mesh {path}: {error}") from error
+    try:
+        mesh = trimesh.load(io.StringIO(text), file_type="obj", process=False, force="mesh")
+    except ValueError as error:  # numpy's parse of a line that is not numbers
+        raise GarmentError(f"garment mesh {path} has a malformed line: {error}") from error
+    except Exception as error:  # trimesh raises many types for malformed files
+        raise GarmentError(f"cannot parse garment mesh {path}: {error}") from error
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise GarmentError(f"garment mesh {path} is empty: it has no vertices or no faces")
+    vertices = np.asarray(mesh.vertices)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise GarmentError(f"garment mesh {path}: every vertex line needs 3 coordinates")
+    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
+    if len(bad):
+        raise GarmentError(
+            f"garment mesh {path} has non-finite vertices (NaN or inf), e.g. vertex {int(bad[0])}"
+        )
+    # UV seams split vertices; merging them by position sews the panels back together.
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    mesh.remove_unreferenced_vertices()
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def _numbered_loops(vertices: np.ndarray, faces: np.ndarray) -> dict[str, np.ndarray]:
+    """Boundary loops named loop_0, loop_1 ... by vertex count desc, then centroid x, y, z."""
+    rings = boundary_loops(faces)
+    order = sorted(rings, key=lambda ring: (-len(ring), *vertices[ring].mean(axis=0).tolist()))
+    return {f"loop_{number}": ring for number, ring in enumerate(order)}
+
+
+def load_obj_garment(
+    path,
+    scale: float = 1.0,
+    translation=(0.0, 0.0, 0.0),
+    rpy_deg=(0.0, 0.0, 0.0),
+) -> Garment:
+    """Import an OBJ garment: merge UV seams, scale and pose it, find its open boundary loops.
+
+    The vertices become `R @ (scale * v) + translation` [m], R from roll-pitch-yaw `rpy_deg`
+    [deg] (Drake's convention). Loops are `loop_0, loop_1, ...` ordered by vertex count,
+    largest first, ties by centroid x, then y, then z (after the pose). No route, pins or pin
+    sets (a garment description adds them). Raises GarmentError for a missing, empty,
+    non-finite, degenerate, non-manifold or multi-piece mesh.
+    """
+    path = Path(path)
+    vertices, faces = _read_obj_mesh(path)
+    check_cloth_mesh(vertices, faces, label=f"garment mesh {path}")
+    posed = Garment(name=path.stem, vertices=vertices, faces=faces, loops={}).transformed(
+        scale, translation, rpy_deg
+    )
+    posed.loops = _numbered_loops(posed.vertices, posed.faces)
+    posed.validate()
+    return posed
+
+
+@dataclass
+class GarmentPose:
+    """Where the garment's file frame goes: translation [m] and roll-pitch-yaw [deg]."""
+
+    translation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class VertexSelection:
+    """A named vertex set: explicit vertex indices (of the merged mesh) and/or every vertex
+    inside an axis-aligned box [m] in the posed frame (`box_min`, `box_max`, 3 numbers each)."""
+
+    indices: list[int] = field(default_factory=list)
+    box_min: list[float] = field(default_factory=list)
+    box_max: list[float] = field(default_factory=list)
+
+
+@dataclass
+class GarmentDescription:
+    """A garment description file (YAML) for a user's own garment.
+
+    mesh: OBJ path, relative to the YAML file. scale [-], pose: applied as in
+    `load_obj_garment`. pin_sets: named vertex sets. pinned: loop numbers (the `loop_<n>`
+    numbering of `load_obj_garment`) and/or pin set names. route: loop numbers in the order the
+    limb passes through them. material: overrides of the cloth simulator's parameters, by
+    field name (kept on `Garment.material`). name: defaults to the mesh file's stem.
+    """
+
+    mesh: str = ""
+    name: str = ""
+    scale: float = 1.0
+    pose: GarmentPose = field(default_factory=GarmentPose)
+    pin_sets: dict[str, VertexSelection] = field(default_factory=dict)
+    pinned: list[int | str] = field(default_factory=list)
+    route: list[int | str] = field(default_factory=list)
+    material: dict[str, float | int | bool] = field(default_factory=dict)
+
+
+def _select_vertices(name: str, selection: VertexSelection, vertices: np.ndarray) -> np.ndarray:
+    chosen = [np.asarray(selection.indices, dtype=np.int64)]
+    if np.any(chosen[0] < 0) or np.any(chosen[0] >= len(vertices)):
+        raise GarmentError(f"pin set '{name}': vertex indices must lie in [0, {len(vertices)})")
+    if selection.box_min or selection.box_max:
+        if len(selection.box_min) != 3 or len(selection.box_max) != 3:
+            raise GarmentError(f"pin set '{name}': box_min and box_max need 3 numbers each")
+        inside = np.all(
+            (vertices >= np.array(selection.box_min)) & (vertices <= np.array(selection.box_max)),
+            axis=1,
+        )
+        chosen.append(np.flatnonzero(inside))
+    indices = np.unique(np.concatenate(chosen))
+    if len(indices) == 0:
+        raise GarmentError(f"pin set '{name}' selects no vertex")
+    return indices
+
+
+def load_garment_description(yaml_path) -> Garment:
+    """Load a garment description YAML (see `GarmentDescription`) into a Garment."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    yaml_path = Path(yaml_path)
+    if not yaml_path.is_file():
+        raise GarmentError(f"garment description not found: {yaml_path}")
+    try:
+        description = yaml_load_typed(schema=GarmentDescription, filename=str(yaml_path))
+    except (RuntimeError, ValueError, TypeError) as error:
+        raise GarmentError(f"garment description {yaml_path}: {error}") from error
+    except AssertionError as error:  # pydrake's yaml asserts where it expected a mapping
+        raise GarmentError(
+            f"garment description {yaml_path}: expected a mapping (key: value) but found "
+            f"{error}; see GarmentDescription for the layout"
+        ) from error
+    if not description.mesh:
+        raise GarmentError(f"garment description {yaml_path}: 'mesh' (an OBJ path) is required")
+    if len(description.pose.translation) != 3 or len(description.pose.rpy_deg) != 3:
+        raise GarmentError(
+            f"garment description {yaml_path}: pose translation and rpy_deg need 3 numbers each"
+        )
+    garment = load_obj_garment(
+        yaml_path.parent / description.mesh,
+        scale=description.scale,
+        translation=description.pose.translation,
+        rpy_deg=description.pose.rpy_deg,
+    )
+    if description.name:
+        garment.name = description.name
+    try:
+        garment.pin_sets = {
+            name: _select_vertices(name, selection, garment.vertices)
+            for name, selection in description.pin_sets.items()
+        }
+
+        def loop_name(entry: int | str, what: str) -> str:
+            name = f"loop_{entry}" if isinstance(entry, int) else entry
+            if name not in garment.loops and name not in garment.pin_sets:
+                raise GarmentError(
+                    f"{what} names '{entry}', but the mesh has loops 0..{len(garment.loops) - 1}"
+                    f" ({', '.join(sorted(garment.loops))}) and pin sets "
+                    f"{sorted(garment.pin_sets)}"
+                )
+            return name
+
+        garment.pinned = [loop_name(entry, "pinned") for entry in description.pinned]
+        garment.route = [loop_name(entry, "route") for entry in description.route]
+        garment.material = dict(description.material)
+        garment.validate()
+    except GarmentError as error:
+        raise GarmentError(f"garment description {yaml_path}: {error}") from error
+    return garment
+
+
+def load_garment(spec: str) -> Garment:
+    """A generated garment by name (`tube`, `jacket`, `shorts`, `tshirt`), an OBJ file at its
+    own frame and scale, or a garment description YAML."""
+    if spec in GENERATORS:
+        return GENERATORS[spec]()
+    path = Path(spec)
+    if path.suffix.lower() in (".yaml", ".yml"):
+        return load_garment_description(path)
+    if path.suffix.lower() == ".obj":
+        return load_obj_garment(path)
+    raise GarmentError(
+        f"'{spec}' is neither a generated garment ({', '.join(GENERATORS)}) nor an .obj or "
+        ".yaml file"
+    )
