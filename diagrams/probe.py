@@ -53,3 +53,358 @@ Protocol (fixed before any garment was measured; the same for every garment):
 
 An unstable cloth (the stepper reports it) is an error, never a result.
 """
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from systems.cloth import STATUS_OK, ClothParams, ClothStepper
+from systems.force_binner import bin_contact_forces
+
+# [m/s] probe speed; [m] its surface's distance from the site vertex at the start; [m]
+# the longest push past contact (a hand-sized push); [-] body points per garment.
+PROBE_SPEED = 0.05
+APPROACH_GAP = 0.01
+MAX_DEPTH = 0.2
+BODY_SITES = 3
+# Punch-through: the cloth surface within this fraction of the probe radius of its centre.
+PUNCH_THROUGH_FRACTION = 0.5
+LIMITS = ("strain", "punch_through", "depth")
+
+
+@dataclass(frozen=True)
+class ProbeSite:
+    """Where the probe presses: `name` (`loop:<loop>` or `body:<k>`), the `vertex` index it
+    aims at and the unit push `direction` (3,) in the world."""
+
+    name: str
+    vertex: int
+    direction: tuple[float, float, float]
+
+
+@dataclass
+class ProbeCurve:
+    """The force-displacement curve of one site and where the garment left its intact regime.
+
+    displacement, force, strain: (T,) per step [m], [N], [-] (see the module docstring,
+    step 3). limit: one of LIMITS. limit_step: index of the step that decided (the last
+    step for `depth`); limit_time [s] from the start of the push. f_max [N]: the largest
+    force up to and including limit_step. depth [m]: displacement at limit_step.
+    limit_element: the edge (two vertex indices) for `strain`, the triangle (three) for
+    `punch_through`, empty for `depth`; limit_position (3,) [m]: its centre (the probe's
+    centre for `depth`).
+    """
+
+    site: ProbeSite
+    displacement: np.ndarray
+    force: np.ndarray
+    strain: np.ndarray
+    limit: str
+    limit_step: int
+    limit_time: float
+    f_max: float
+    depth: float
+    limit_element: list[int] = field(default_factory=list)
+    limit_position: list[float] = field(default_factory=list)
+
+    def force_at(self, depth: float) -> float:
+        """Binned force [N] at `depth` [m] past contact (linear interpolation of the curve;
+        NaN beyond the recorded push)."""
+        if depth > self.displacement[-1]:
+            return float("nan")
+        return float(np.interp(depth, self.displacement, self.force))
+
+    def summary(self) -> dict:
+        """JSON-able: the site, its F_max [N], limit and where it was reached."""
+        return {
+            "site": self.site.name,
+            "vertex": self.site.vertex,
+            "direction": [round(x, 6) for x in self.site.direction],
+            "f_max": self.f_max,
+            "limit": self.limit,
+            "depth": self.depth,
+            "limit_time": self.limit_time,
+            "limit_element": self.limit_element,
+            "limit_position": self.limit_position,
+            "peak_strain": float(self.strain[: self.limit_step + 1].max()),
+        }
+
+
+@dataclass
+class ProbeResult:
+    """F_max [N] of a garment (lower median over sites), its spread [lowest, highest] [N],
+    the deciding `limit` (that of the median site), and every site's curve."""
+
+    f_max: float
+    f_max_spread: list[float]
+    limit: str
+    curves: list[ProbeCurve]
+
+    def summary(self) -> dict:
+        return {
+            "f_max": self.f_max,
+            "f_max_spread": self.f_max_spread,
+            "limit": self.limit,
+            "sites": [curve.summary() for curve in self.curves],
+        }
+
+
+def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals (N, 3) of the mesh (positions (N, 3) [m], faces
+    (F, 3)); zero where a vertex's triangles cancel."""
+    corners = positions[faces]
+    face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = np.zeros_like(positions)
+    for k in range(3):
+        np.add.at(normals, faces[:, k], face_normals)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+
+
+def choose_sites(
+    positions: np.ndarray,
+    faces: np.ndarray,
+    loops: dict[str, np.ndarray],
+    route: list[str],
+    pinned_indices: np.ndarray,
+    radius: float,
+    body_sites: int = BODY_SITES,
+) -> list[ProbeSite]:
+    """The sites of the protocol (module docstring, step 2) on the settled garment.
+
+    positions: (N, 3) [m] settled; loops: name -> ring of vertex indices; route: loop
+    names; pinned_indices: (P,); radius [m] of the probe."""
+    pinned = np.zeros(len(positions), dtype=bool)
+    pinned[np.asarray(pinned_indices, dtype=np.int64)] = True
+    sites = []
+    for name in route:
+        ring = np.asarray(loops[name], dtype=np.int64)
+        free = ring[~pinned[ring]]
+        if len(free) == 0:
+            continue
+        vertex = int(free[np.lexsort((free, positions[free, 2]))[0]])
+        direction = positions[vertex] - positions[ring].mean(axis=0)
+        norm = np.linalg.norm(direction)
+        if norm == 0:
+            continue
+        sites.append(ProbeSite(f"loop:{name}", vertex, tuple((direction / norm).tolist())))
+    on_loop = np.zeros(len(positions), dtype=bool)
+    for ring in loops.values():
+        on_loop[np.asarray(ring, dtype=np.int64)] = True
+    held = np.flatnonzero(pinned | on_loop)
+    candidates = np.flatnonzero(~pinned & ~on_loop)
+    if len(held) and len(candidates):
+        nearest = np.min(
+            np.linalg.norm(positions[candidates, None, :] - positions[None, held, :], axis=2),
+            axis=1,
+        )
+        candidates = candidates[nearest > 2.0 * radius]
+    if len(candidates) and body_sites > 0:
+        order = candidates[np.lexsort((candidates, positions[candidates, 2]))]
+        normals = vertex_normals(positions, faces)
+        centroid = positions.mean(axis=0)
+        quantiles = np.arange(1, body_sites + 1) / (body_sites + 1)
+        picks = sorted({int(order[round(q * (len(order) - 1))]) for q in quantiles})
+        for k, vertex in enumerate(picks):
+            normal = normals[vertex]
+            if not normal.any():
+                continue
+            if normal @ (positions[vertex] - centroid) < 0:
+                normal = -normal
+            sites.append(ProbeSite(f"body:{k}", vertex, tuple(normal.tolist())))
+    return sites
+
+
+def nearest_triangle(
+    point: np.ndarray, positions: np.ndarray, faces: np.ndarray
+) -> tuple[float, int]:
+    """Distance [m] from `point` (3,) to the nearest triangle of the mesh, and its index
+    (`inf`, -1 for no faces): the nearer of the in-plane projection (where it falls inside
+    the triangle) and the three edges."""
+    if len(faces) == 0:
+        return math.inf, -1
+    a, b, c = (positions[faces[:, k]] for k in range(3))
+    ab, ac = b - a, c - a
+    normal = np.cross(ab, ac)
+    area2 = np.einsum("ij,ij->i", normal, normal)
+    ap = point - a
+    # Barycentric coordinates of the projection of `point` into each triangle's plane.
+    d00, d01, d11 = (np.einsum("ij,ij->i", *p) for p in ((ab, ab), (ab, ac), (ac, ac)))
+    d20, d21 = np.einsum("ij,ij->i", ap, ab), np.einsum("ij,ij->i", ap, ac)
+    v = (d11 * d20 - d01 * d21) / area2
+    w = (d00 * d21 - d01 * d20) / area2
+    inside = (v >= 0) & (w >= 0) & (v + w <= 1)
+    plane = np.abs(np.einsum("ij,ij->i", ap, normal)) / np.sqrt(area2)
+    distance = np.where(inside, plane, np.inf)
+    for p, q in ((a, b), (b, c), (c, a)):
+        pq = q - p
+        t = np.clip(np.einsum("ij,ij->i", point - p, pq) / np.einsum("ij,ij->i", pq, pq), 0, 1)
+        distance = np.minimum(distance, np.linalg.norm(point - (p + t[:, None] * pq), axis=1))
+    index = int(np.argmin(distance))
+    return float(distance[index]), index
+
+
+def _sphere(centre: np.ndarray, radius: float) -> np.ndarray:
+    return np.concatenate([centre, centre, [radius]])[None, :]
+
+
+def probe_site(
+    stepper: ClothStepper,
+    settled: tuple[np.ndarray, np.ndarray],
+    faces: np.ndarray,
+    site: ProbeSite,
+    radius: float,
+    limit_strain: float,
+    *,
+    max_depth: float = MAX_DEPTH,
+    speed: float = PROBE_SPEED,
+) -> ProbeCurve:
+    """Push the probe into one site from the `settled` (positions, velocities) (N, 3) state
+    of `stepper` (its state is overwritten) until the garment leaves its intact regime or
+    `max_depth` [m] past contact (module docstring, steps 3-5)."""
+    positions, velocities = settled
+    params = stepper.params
+    dt = params.time_step
+    direction = np.asarray(site.direction, dtype=np.float64)
+    standoff = radius + params.thickness + APPROACH_GAP
+    start = positions[site.vertex] - standoff * direction
+    stepper.positions, stepper.velocities = positions.copy(), velocities.copy()
+    stepper.contact_forces = np.zeros_like(positions)
+    stepper.status = STATUS_OK
+    stepper.place_capsules(_sphere(start, radius))
+    topology = stepper.topology
+    edge_i, edge_j, rest = topology.stretch_i, topology.stretch_j, topology.stretch_rest
+    reach = radius + 2.0 * float(rest.max())
+    steps = math.ceil((APPROACH_GAP + max_depth) / (speed * dt) - 1e-9)
+    displacement, force, strain = np.zeros(steps), np.zeros(steps), np.zeros(steps)
+    limit, element, where = "depth", [], []
+    for step in range(steps):
+        travel = speed * dt * (step + 1)
+        centre = start + travel * direction
+        if stepper.step(_sphere(centre, radius)) != STATUS_OK:
+            raise RuntimeError(f"probe at {site.name}: the cloth became unstable")
+        x = stepper.positions
+        binned = bin_contact_forces(x, stepper.contact_forces, centre[None, :])
+        edge_strain = np.linalg.norm(x[edge_i] - x[edge_j], axis=1) / rest - 1.0
+        worst = int(np.argmax(edge_strain))
+        displacement[step] = travel - APPROACH_GAP
+        force[step] = float(np.linalg.norm(binned[0]))
+        strain[step] = edge_strain[worst]
+        if strain[step] >= limit_strain:
+            limit, element = "strain", [int(edge_i[worst]), int(edge_j[worst])]
+            where = (0.5 * (x[edge_i[worst]] + x[edge_j[worst]])).tolist()
+            break
+        near = np.linalg.norm(x - centre, axis=1) < reach
+        near_faces = np.flatnonzero(near[faces].any(axis=1))
+        distance, index = nearest_triangle(centre, x, faces[near_faces])
+        if distance < PUNCH_THROUGH_FRACTION * radius:
+            triangle = faces[near_faces[index]]
+            limit, element = "punch_through", [int(v) for v in triangle]
+            where = x[triangle].mean(axis=0).tolist()
+            break
+    else:
+        where = centre.tolist()
+    last = step
+    return ProbeCurve(
+        site=site,
+        displacement=displacement[: last + 1],
+        force=force[: last + 1],
+        strain=strain[: last + 1],
+        limit=limit,
+        limit_step=last,
+        limit_time=dt * (last + 1),
+        f_max=float(force[: last + 1].max()),
+        depth=float(displacement[last]),
+        limit_element=element,
+        limit_position=[float(v) for v in where],
+    )
+
+
+def settle(stepper: ClothStepper, settle_time: float, far_point: np.ndarray) -> None:
+    """Let the garment hang from its pins for `settle_time` [s] with the probe (a
+    zero-radius sphere) at `far_point` (3,) [m], out of reach."""
+    probe = _sphere(far_point, 0.0)
+    stepper.place_capsules(probe)
+    for _ in range(round(settle_time / stepper.params.time_step)):
+        if stepper.step(probe) != STATUS_OK:
+            raise RuntimeError("the garment became unstable while settling")
+
+
+def lower_median(values: list[float]) -> int:
+    """Index of the lower median of `values` (ties by position)."""
+    order = sorted(range(len(values)), key=lambda k: (values[k], k))
+    return order[(len(values) - 1) // 2]
+
+
+def probe_garment(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    pinned_indices: np.ndarray,
+    params: ClothParams,
+    loops: dict[str, np.ndarray],
+    route: list[str],
+    radius: float,
+    limit_strain: float,
+    *,
+    settle_time: float = 2.0,
+    body_sites: int = BODY_SITES,
+    max_depth: float = MAX_DEPTH,
+    speed: float = PROBE_SPEED,
+    backend: str = "numba",
+    progress=None,
+) -> ProbeResult:
+    """The whole protocol of the module docstring on one posed garment.
+
+    Args:
+        vertices: (N, 3) [m] rest positions in the world (z up); faces: (F, 3).
+        pinned_indices: (P,) vertices held where they are.
+        params: the trials' `ClothParams` (with the garment's material applied).
+        loops, route: the garment's named loops (vertex rings) and its route (loop names).
+        radius: [m] the probe's (a haptic sensor's) radius.
+        limit_strain: [-] the fabric's limit strain.
+        progress: None or a callable taking one message string per site.
+
+    Raises:
+        ValueError for a non-positive radius or limit strain or no site to probe;
+        RuntimeError if the cloth becomes unstable.
+    """
+    if not radius > 0:
+        raise ValueError(f"probe radius must be > 0 [m], got {radius}")
+    if not limit_strain > 0:
+        raise ValueError(f"limit strain must be > 0, got {limit_strain}")
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    stepper = ClothStepper(vertices, faces, pinned_indices, params, backend)
+    far = vertices.max(axis=0) + 10.0 * (np.ptp(vertices, axis=0).max() + radius)
+    settle(stepper, settle_time, far)
+    settled = (stepper.positions.copy(), stepper.velocities.copy())
+    sites = choose_sites(settled[0], faces, loops, route, pinned_indices, radius, body_sites)
+    if not sites:
+        raise ValueError("the garment has no site to probe (every route loop pinned, no body)")
+    curves = []
+    for site in sites:
+        if progress is not None:
+            progress(f"probing {site.name} (vertex {site.vertex})")
+        curves.append(
+            probe_site(
+                stepper,
+                settled,
+                faces,
+                site,
+                radius,
+                limit_strain,
+                max_depth=max_depth,
+                speed=speed,
+            )
+        )
+    values = [curve.f_max for curve in curves]
+    median = lower_median(values)
+    return ProbeResult(
+        f_max=values[median],
+        f_max_spread=[min(values), max(values)],
+        limit=curves[median].limit,
+        curves=curves,
+    )

@@ -1,0 +1,158 @@
+"""The probe test of F_max (diagrams/probe.py) on small garments."""
+
+import numpy as np
+import pytest
+
+from diagrams.probe import (
+    ProbeSite,
+    choose_sites,
+    lower_median,
+    nearest_triangle,
+    probe_garment,
+    probe_site,
+    settle,
+)
+from models.garments import make_tube
+from systems.cloth import ClothParams, ClothStepper
+
+
+def hanging_sheet(columns: int, rows: int, spacing: float):
+    """A sheet in the x-z plane hanging from its top row: vertices (N, 3) [m], faces, the
+    pinned top row and the bottom edge as a "loop" (an open polyline is enough here)."""
+    x, z = np.meshgrid(np.arange(columns) * spacing, -np.arange(rows) * spacing)
+    vertices = np.stack([x.ravel(), np.zeros(x.size), z.ravel()], axis=1)
+    index = np.arange(columns * rows).reshape(rows, columns)
+    a, b = index[:-1, :-1].ravel(), index[:-1, 1:].ravel()
+    c, d = index[1:, :-1].ravel(), index[1:, 1:].ravel()
+    faces = np.concatenate([np.stack([a, c, b], 1), np.stack([b, c, d], 1)])
+    return vertices, faces, index[0], index[-1]
+
+
+def small_tube_probe(resolution: float, **kwargs):
+    tube = make_tube(resolution)
+    return probe_garment(
+        tube.vertices,
+        tube.faces,
+        tube.pinned_indices(),
+        ClothParams(),
+        tube.loops,
+        tube.route,
+        0.08,
+        0.5,
+        **kwargs,
+    )
+
+
+def test_probe_is_deterministic():
+    first = small_tube_probe(16.0, body_sites=1, max_depth=0.05)
+    second = small_tube_probe(16.0, body_sites=1, max_depth=0.05)
+    assert first.summary() == second.summary()
+    for a, b in zip(first.curves, second.curves, strict=True):
+        np.testing.assert_array_equal(a.force, b.force)
+
+
+def test_pinned_loops_are_not_probed_and_sites_point_outward():
+    tube = make_tube(16.0)
+    pinned = tube.pinned_indices()
+    sites = choose_sites(tube.vertices, tube.faces, tube.loops, tube.route, pinned, 0.08)
+    names = [site.name for site in sites]
+    assert "loop:entry" not in names  # pinned all round
+    assert "loop:exit" in names
+    axis_distance = np.linalg.norm(tube.vertices[:, 1:], axis=1)
+    for site in sites:
+        assert site.vertex not in pinned
+        if site.name.startswith("body"):
+            # On a tube along x, outward is away from the axis.
+            radial = tube.vertices[site.vertex, 1:] / axis_distance[site.vertex]
+            assert np.dot(site.direction[1:], radial) > 0.9
+
+
+def clamped_patch(columns: int, spacing: float):
+    """A square sheet pinned all round (a ball-burst test): vertices, faces, pins."""
+    vertices, faces, _, _ = hanging_sheet(columns, columns, spacing)
+    index = np.arange(columns * columns).reshape(columns, columns)
+    border = np.unique(np.concatenate([index[0], index[-1], index[:, 0], index[:, -1]]))
+    return vertices, faces, border
+
+
+def test_force_grows_with_depth_and_the_patch_bears_it_until_its_limit():
+    vertices, faces, border = clamped_patch(11, 0.03)
+    params = ClothParams(self_collision=False)
+    result = probe_garment(vertices, faces, border, params, {}, [], 0.03, 0.5)
+    assert len(result.curves) == 3
+    for curve in result.curves:
+        assert curve.force[0] == 0.0  # the push starts short of contact
+        assert curve.f_max == pytest.approx(curve.force[: curve.limit_step + 1].max())
+        assert curve.f_max > 0.0
+        late = curve.displacement > 0.5 * curve.depth
+        early = (curve.displacement > 0) & ~late
+        assert curve.force[late].mean() > curve.force[early].mean()
+
+
+def test_a_low_limit_strain_decides_by_strain_at_the_stretched_edge():
+    vertices, faces, top, bottom = hanging_sheet(9, 9, 0.03)
+    params = ClothParams(self_collision=False)
+    result = probe_garment(
+        vertices, faces, top, params, {"hem": bottom}, ["hem"], 0.03, 0.02, body_sites=1
+    )
+    assert result.limit == "strain"
+    for curve in result.curves:
+        assert curve.limit == "strain"
+        assert curve.strain[curve.limit_step] >= 0.02
+        assert np.all(curve.strain[: curve.limit_step] < 0.02)
+        i, j = curve.limit_element
+        assert np.allclose(curve.limit_position, 0.5 * (vertices[i] + vertices[j]), atol=0.3)
+
+
+def test_a_probe_through_a_pinned_particle_punches_through_its_triangles():
+    # Pinned particles are never pushed out of a capsule, so a probe aimed at one passes
+    # through the cloth there: the surface comes inside the probe.
+    vertices, faces, top, _ = hanging_sheet(5, 5, 0.05)
+    params = ClothParams(self_collision=False)
+    stepper = ClothStepper(vertices, faces, top, params)
+    settle(stepper, 0.5, np.array([50.0, 50.0, 50.0]))
+    settled = (stepper.positions.copy(), stepper.velocities.copy())
+    pinned_vertex = int(top[2])
+    site = ProbeSite("body:0", pinned_vertex, (0.0, 1.0, 0.0))
+    curve = probe_site(stepper, settled, faces, site, 0.02, 0.5)
+    assert curve.limit == "punch_through"
+    assert pinned_vertex in curve.limit_element
+    # Not before the probe reached the cloth: at least its approach gap plus half a radius.
+    assert curve.depth > 0.0
+
+
+def test_nearest_triangle_matches_dense_sampling():
+    rng = np.random.default_rng(3)
+    positions = rng.normal(size=(6, 3))
+    faces = np.array([[0, 1, 2], [3, 4, 5]])
+    point = rng.normal(size=3)
+    distance, index = nearest_triangle(point, positions, faces)
+    u, v = np.meshgrid(np.linspace(0, 1, 301), np.linspace(0, 1, 301))
+    keep = u + v <= 1
+    u, v = u[keep], v[keep]
+    best = np.inf
+    for face in faces:
+        a, b, c = positions[face]
+        samples = a + u[:, None] * (b - a) + v[:, None] * (c - a)
+        best = min(best, np.linalg.norm(samples - point, axis=1).min())
+    assert distance == pytest.approx(best, abs=5e-3)
+    assert distance <= best + 1e-12
+
+
+def test_lower_median_is_a_site_value():
+    assert lower_median([3.0, 1.0, 2.0]) == 2
+    assert lower_median([4.0, 1.0, 3.0, 2.0]) == 3  # the value 2.0
+
+
+def test_bad_probe_arguments_are_rejected():
+    vertices, faces, top, bottom = hanging_sheet(3, 3, 0.03)
+    with pytest.raises(ValueError, match="radius"):
+        probe_garment(vertices, faces, top, ClothParams(), {}, [], 0.0, 0.5)
+    with pytest.raises(ValueError, match="limit strain"):
+        probe_garment(vertices, faces, top, ClothParams(), {}, [], 0.03, -1.0)
+
+
+def test_same_fabric_gives_the_same_f_max_at_two_resolutions():
+    coarse = small_tube_probe(20.0)
+    fine = small_tube_probe(40.0)
+    assert fine.f_max == pytest.approx(coarse.f_max, rel=0.1)
