@@ -8,7 +8,8 @@ trials use, and one probe: a sphere (a zero-length capsule) of a haptic sensor's
 Protocol (fixed before any garment was measured; the same for every garment):
 
 1. The garment hangs from its pins under gravity, with the trial's cloth parameters, for
-   `settle_time` [s] (the trials' settling phase, 2 s) with the probe far away.
+   `SETTLE_TIME` (2 s, the scenarios' settling phase; fixed, so that a trial shortened
+   for a quick check still gets its garment's F_max) with the probe far away.
 2. Sites, from the settled garment:
    - each route loop that has a free (unpinned) vertex: the free rim vertex lowest in z,
      pressed from the loop's centroid outward, along (vertex - centroid) (the load of a
@@ -70,6 +71,8 @@ PROBE_SPEED = 0.05
 APPROACH_GAP = 0.01
 MAX_DEPTH = 0.2
 BODY_SITES = 3
+# [s] the garment hangs this long before the first push.
+SETTLE_TIME = 2.0
 # Punch-through: the cloth surface within this fraction of the probe radius of its centre.
 PUNCH_THROUGH_FRACTION = 0.5
 LIMITS = ("strain", "punch_through", "depth")
@@ -349,7 +352,7 @@ def probe_garment(
     radius: float,
     limit_strain: float,
     *,
-    settle_time: float = 2.0,
+    settle_time: float = SETTLE_TIME,
     body_sites: int = BODY_SITES,
     max_depth: float = MAX_DEPTH,
     speed: float = PROBE_SPEED,
