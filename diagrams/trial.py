@@ -24,7 +24,7 @@ from systems.cloth_visualizer import write_recording
 
 # Modules whose LeafSystems make up each part of the timing split (the rest is framework).
 PARTS = {
-    "cloth": ("systems/cloth.py", "systems/cloth_kernels.py"),
+    "cloth": ("systems/cloth.py", "systems/cloth_kernels.py", "systems/cloth_topology.py"),
     "ik": ("systems/haptic_ik.py",),
     "policy": ("systems/haptic_policy.py", "models/policy.py"),
     "binning": ("systems/force_binner.py",),

@@ -14,15 +14,19 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from systems.cloth_kernels import (
-    ClothTopology,
-    SubstepConstraints,
-    build_topology,
+    Motion,
+    StepSettings,
     is_finite_and_slow,
     max_edge_strain,
     step_cloth,
-    substep_constraints,
 )
 from systems.cloth_reference import step_cloth_reference
+from systems.cloth_topology import (
+    ClothTopology,
+    SubstepConstraints,
+    build_topology,
+    substep_constraints,
+)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -44,16 +48,8 @@ class ClothParams:
         bending_compliance: [m/N] XPBD compliance of the cross-edge bending constraints.
         max_bending_interval: soft bending constraints are solved in every k-th substep
             only, with the impulse of k substeps, k at most this (1 = every substep; see
-            `cloth_kernels.soft_bending_interval`). 2 makes the T-shirt step 10-15% faster
-            and under the benchmark's arm push leaves its per-step largest, 99.9th and
-            99th percentile edge strains as they are (0.161, 0.100, 0.052 against 0.164,
-            0.099, 0.052), but it is off by default because it changes what the limb
-            feels: an arm pushed 10 cm into a hanging T-shirt and then held feels 40%
-            more steady contact force over the last second (the author's T-shirt 0.080
-            against 0.057 N, the generated one 0.038 against 0.026 N), and the proposed
-            controller stalled in 7 of 43 T-shirt trials of Table I that succeed with
-            1. A jacket's stiffer bending (1e-2 m/N) keeps k = 1 anyway: at k = 2 its
-            swing kept 6 times the kinetic energy after 3 s.
+            `cloth_topology.soft_bending_interval`). Off (1) by default: solving bending
+            less often changes the steady contact force a limb feels (docs/architecture.md).
         damping: [1/s] velocity decay rate applied to every free particle.
         friction: Coulomb friction coefficient between cloth and capsules [-].
         thickness: [m] gap kept between particles and capsule surfaces.
@@ -189,59 +185,36 @@ def advance_cloth(
     new_positions = np.array(positions, dtype=np.float64, order="C")
     new_velocities = np.array(velocities, dtype=np.float64, order="C")
     forces = np.empty_like(new_positions)
-    state = (new_positions, new_velocities, forces, topology.mass, topology.inverse_mass)
     substep = params.time_step / params.substeps
     compliances = (float(params.stretch_compliance), float(params.bending_compliance))
     if constraints is None or not constraints.matches(
         substep, params.substeps, *compliances, params.max_bending_interval
     ):
         constraints = prepare_constraints(topology, params)
-    if backend == "numba":
-        step = step_cloth
-        solver_arrays = (
-            constraints.offset_i,
-            constraints.offset_j,
-            constraints.rest,
-            constraints.share_i,
-            constraints.share_j,
-            constraints.num_bending,
-            constraints.bending_interval,
-        )
-        solver_settings = ()  # in the shares
-    else:
-        step = step_cloth_reference
-        solver_arrays = (
-            topology.stretch_i,
-            topology.stretch_j,
-            topology.stretch_rest,
-            topology.stretch_colour_offsets,
-            topology.bending_i,
-            topology.bending_j,
-            topology.bending_rest,
-            topology.bending_colour_offsets,
-        )
-        solver_settings = (*compliances, constraints.bending_interval)
-    num_pairs = step(
-        *state,
-        *solver_arrays,
-        topology.tether_particle,
-        topology.tether_anchor,
-        topology.tether_length,
-        topology.pinned_indices,
+    motion = Motion(
         np.ascontiguousarray(pin_start, dtype=np.float64),
         np.ascontiguousarray(pin_end, dtype=np.float64),
         np.ascontiguousarray(capsules_start, dtype=np.float64),
         np.ascontiguousarray(capsules_end, dtype=np.float64),
-        topology.rest_positions,
+    )
+    settings = StepSettings(
         GRAVITY,
         float(params.time_step),
         int(params.substeps),
-        *solver_settings,
         float(params.damping),
         float(params.friction),
         float(params.thickness),
         float(params.self_collision_distance) if params.self_collision else 0.0,
     )
+    state = (new_positions, new_velocities, forces)
+    if backend == "numba":
+        num_pairs = step_cloth(
+            *state, topology.particles, constraints.sweep, topology.tethers, motion, settings
+        )
+    else:
+        num_pairs = step_cloth_reference(
+            *state, topology, *compliances, constraints.bending_interval, motion, settings
+        )
     if not is_finite_and_slow(new_positions, new_velocities, params.max_speed):
         return _frozen(positions, velocities)
     return ClothStepResult(new_positions, new_velocities, forces, STATUS_OK, int(num_pairs))

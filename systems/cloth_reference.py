@@ -12,7 +12,13 @@ cross-check of the compiled kernel.
 import numpy as np
 from scipy.spatial import cKDTree
 
-from systems.cloth_kernels import SELF_COLLISION_EXCLUSION, self_collision_search_radius
+from systems.cloth_kernels import (
+    SELF_COLLISION_EXCLUSION,
+    Motion,
+    StepSettings,
+    self_collision_search_radius,
+)
+from systems.cloth_topology import ClothTopology
 
 
 def _candidate_pairs(
@@ -137,40 +143,28 @@ def step_cloth_reference(
     positions: np.ndarray,
     velocities: np.ndarray,
     contact_forces: np.ndarray,
-    mass: np.ndarray,
-    inverse_mass: np.ndarray,
-    stretch_i: np.ndarray,
-    stretch_j: np.ndarray,
-    stretch_rest: np.ndarray,
-    stretch_colour_offsets: np.ndarray,
-    bending_i: np.ndarray,
-    bending_j: np.ndarray,
-    bending_rest: np.ndarray,
-    bending_colour_offsets: np.ndarray,
-    tether_particle: np.ndarray,
-    tether_anchor: np.ndarray,
-    tether_length: np.ndarray,
-    pinned_indices: np.ndarray,
-    pin_start: np.ndarray,
-    pin_end: np.ndarray,
-    capsules_start: np.ndarray,
-    capsules_end: np.ndarray,
-    rest_positions: np.ndarray,
-    gravity: np.ndarray,
-    dt: float,
-    substeps: int,
+    topology: ClothTopology,
     stretch_compliance: float,
     bending_compliance: float,
     bending_interval: int,
-    damping: float,
-    friction: float,
-    thickness: float,
-    self_collision_distance: float,
+    motion: Motion,
+    settings: StepSettings,
 ) -> int:
     """Same units and result as `cloth_kernels.step_cloth`; in place of its
-    `SubstepConstraints` arrays it takes the stretch and bending constraints of the
+    `SubstepConstraints` sweep it takes the stretch and bending constraints of the
     `ClothTopology` with their colour offsets, the compliances [m/N] and the bending
     interval [substeps]."""
+    mass, inverse_mass, pinned_indices, rest_positions = topology.particles
+    tether_particle, tether_anchor, tether_length = topology.tethers
+    pin_start, pin_end, capsules_start, capsules_end = motion
+    gravity, dt, substeps, damping, friction, thickness, self_collision_distance = settings
+    t = topology
+    stretch_i, stretch_j, stretch_rest = t.stretch_i, t.stretch_j, t.stretch_rest
+    bending_i, bending_j, bending_rest = t.bending_i, t.bending_j, t.bending_rest
+    stretch_colour_offsets, bending_colour_offsets = (
+        t.stretch_colour_offsets,
+        t.bending_colour_offsets,
+    )
     h = dt / substeps
     decay = np.exp(-damping * h)
     free = np.flatnonzero(inverse_mass > 0.0)

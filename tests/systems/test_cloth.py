@@ -14,7 +14,7 @@ from systems.cloth import (
     make_topology,
     prepare_constraints,
 )
-from systems.cloth_kernels import build_topology
+from systems.cloth_topology import build_topology
 
 NO_CAPSULES = np.zeros((0, 7))
 
