@@ -10,10 +10,12 @@
     through MultibodyPositionToGeometryPose -> SceneGraph (-> MeshcatVisualizer and the
     ClothVisualizer when a Meshcat is given).
 
-`MakeDressingDiagram(scenario, meshcat=None)` returns the diagram and a `DressingHandles`
-with its systems, the posed garment and the initial condition drawn from the scenario's
-seed. Every random number comes from `np.random.default_rng(scenario.seed)`, drawn in a
-fixed order (garment orientation, then joints in the plant's position order).
+`MakeDressingDiagram(scenario, meshcat=None, velocity_input=None)` returns the diagram and
+a `DressingHandles`. The diagram exports the output ports listed below and, with
+`velocity_input`, one input port that replaces the controller's velocity of the leading
+sensor (`"leading"`) or of every sensor (`"sensors"`) by an external one, e.g. a gymnasium
+agent's action. Every random number comes from `np.random.default_rng(scenario.seed)`,
+drawn in a fixed order (garment orientation, then joints in the plant's position order).
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role, S
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointIndex
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.primitives import Demultiplexer, Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from diagrams.scenarios import GarmentConfig, LimbConfig, Scenario, ScenarioError
@@ -39,38 +42,43 @@ from systems.force_binner import ContactForceBinner
 from systems.guide_path import GuidePath
 from systems.haptic_ik import HapticIK
 from systems.haptic_policy import HapticSpherePolicy, LinearController
-from systems.manipulator import ManipulatorGeometry, add_manipulator, place_sensors
+from systems.manipulator import HapticSensor, ManipulatorGeometry, add_manipulator, place_sensors
 from systems.trial_monitor import TrialMonitor
 
 POLICIES = {"haptic": "haptic_sphere", "penalty": "force_penalty"}
 
+# Output ports of the dressing Diagram (shapes flattened row-major; S sensors, N vertices):
+# joint_positions (nq) [m, rad]; sensor_positions (3S) [m], row 0 leading;
+# haptic_forces (3S) [-], force on each sensor / F_max; leading_target (3) [m];
+# guide_curve (3M) [m]; vertex_positions (3N) [m]; max_edge_strain (1) [-];
+# cloth_status (1) (0 ok); trial_outcome (AbstractValue of `TrialOutcome`);
+# sensor_velocities (3S) [m/s], the velocities the IK is given (not with the
+# `sensor_velocities` input, which is then the IK's own input).
+# `velocity_input` of MakeDressingDiagram -> the exported input port: `leading_velocity`
+# (3) [m/s] replaces the controller's velocity of sensor 0 (the trailing sensors keep the
+# controller's), `sensor_velocities` (3S) [m/s] replaces the controller.
+VELOCITY_INPUTS = {"leading": "leading_velocity", "sensors": "sensor_velocities"}
+
 
 @dataclass
 class DressingHandles:
-    """The parts of a dressing Diagram that a trial or a test needs to reach.
+    """What a trial or a test needs beyond the Diagram's ports and named subsystems.
 
-    `garment`: the posed garment (rest positions in the world [m]); `pinned_indices`;
-    `route_loops`: vertex index arrays of the route; `q_rest`, `q_initial` (nq,) [m, rad];
-    `initial_condition`: the values drawn from the seed (JSON-able);
-    `meshcat_visualizer` and `cloth_visualizer` are None without a Meshcat.
+    `plant`: the limb's MultibodyPlant (kinematics only, not in the Diagram); `sensors`
+    (row order of the sensor ports); `monitor`: the TrialMonitor (`monitor.monitor` stops a
+    Simulator once the trial is decided); `garment`: the posed garment (rest positions in
+    the world [m]); `cloth_params` after the garment's material; `q_initial` (nq,) [m, rad];
+    `initial_condition`: the values drawn from the seed (JSON-able); `meshcat_visualizer`
+    and `cloth_visualizer` are None without a Meshcat.
     """
 
     plant: MultibodyPlant
-    scene_graph: SceneGraph
-    cloth: ClothSimulator
-    geometry: ManipulatorGeometry
-    binner: ContactForceBinner
-    controller: HapticSpherePolicy | LinearController
-    guide_path: GuidePath
-    ik: HapticIK
+    sensors: list[HapticSensor]
     monitor: TrialMonitor
     garment: Garment
-    pinned_indices: np.ndarray
-    route_loops: list[np.ndarray]
-    q_rest: np.ndarray
+    cloth_params: ClothParams
     q_initial: np.ndarray
     initial_condition: dict
-    cloth_params: ClothParams
     meshcat_visualizer: MeshcatVisualizer | None = None
     cloth_visualizer: ClothVisualizer | None = None
 
@@ -170,12 +178,8 @@ def _limb_base_pose(scenario: Scenario, garment: Garment) -> tuple[RigidTransfor
     return RigidTransform(rotation, start), np.array([start, end])
 
 
-def MakeDressingDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, DressingHandles]:
-    """Build the dressing Diagram of `scenario`; draw the limb and cloth into `meshcat`
-    when one is given (nothing is drawn otherwise). Raises ScenarioError for a scenario
-    that cannot be built."""
-    rng = np.random.default_rng(scenario.seed)
-    garment, drawn = make_garment(scenario.garment, rng)
+def garment_cloth_params(scenario: Scenario, garment: Garment) -> ClothParams:
+    """The scenario's cloth parameters with the garment's material on top, validated."""
     cloth_params = dataclasses.replace(scenario.cloth)
     for name, value in garment.material.items():
         if not hasattr(cloth_params, name):
@@ -185,9 +189,26 @@ def MakeDressingDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Dres
         cloth_params.validate()
     except ValueError as error:
         raise ScenarioError(str(error)) from None
-    control, timing = scenario.control, scenario.timing
+    return cloth_params
 
-    builder = DiagramBuilder()
+
+@dataclass
+class _Limb:
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    sensors: list[HapticSensor]
+    geometry: ManipulatorGeometry
+    q_rest: np.ndarray
+    q_initial: np.ndarray
+    fixed_points: np.ndarray  # of a straight guide path, (P, 3) [m] or (0, 3)
+    drawn: dict
+
+
+def _add_limb(
+    builder: DiagramBuilder, scenario: Scenario, garment: Garment, rng: np.random.Generator
+) -> _Limb:
+    """The limb's plant and SceneGraph, its sensors, its drawn initial pose, and the
+    ManipulatorGeometry that turns joint positions into capsules and sensor positions."""
     scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
     plant = MultibodyPlant(time_step=0.0)
     plant.set_name("limb_plant")
@@ -205,147 +226,296 @@ def MakeDressingDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Dres
         )
     except ValueError as error:
         raise ScenarioError(str(error)) from None
-    q_rest, q_initial, drawn_pose = draw_initial_pose(plant, scenario.limb, rng)
-    drawn.update(drawn_pose)
-
-    num_vertices, num_sensors = garment.num_vertices, len(sensors)
-    pinned_indices = garment.pinned_indices()
-    route_loops = [garment.loops[name] for name in garment.route]
-    control_start = timing.settle + timing.interpolation
-
+    q_rest, q_initial, drawn = draw_initial_pose(plant, scenario.limb, rng)
     geometry = builder.AddNamedSystem(
         "manipulator_geometry", ManipulatorGeometry(plant, scene_graph, sensors)
     )
+    return _Limb(plant, scene_graph, sensors, geometry, q_rest, q_initial, fixed_points, drawn)
+
+
+def _add_cloth(
+    builder: DiagramBuilder, garment: Garment, cloth_params: ClothParams, limb: _Limb
+) -> ClothSimulator:
+    """The garment's cloth, colliding with the limb's capsules."""
     cloth = builder.AddNamedSystem(
         "cloth",
         ClothSimulator(
-            garment.vertices, garment.faces, pinned_indices, cloth_params, geometry.num_capsules()
+            garment.vertices,
+            garment.faces,
+            garment.pinned_indices(),
+            cloth_params,
+            limb.geometry.num_capsules(),
         ),
     )
+    builder.Connect(limb.geometry.get_capsules_output_port(), cloth.get_capsules_input_port())
+    return cloth
+
+
+def _add_sensing(
+    builder: DiagramBuilder, scenario: Scenario, cloth: ClothSimulator, limb: _Limb
+) -> OutputPort:
+    """The haptic sensors' forces: the cloth's contact forces binned to the nearest sensor,
+    divided by F_max. Returns the `haptic_forces` port (3S) [-]."""
     binner = builder.AddNamedSystem(
-        "force_binner", ContactForceBinner(num_vertices, num_sensors, scenario.f_max)
+        "force_binner",
+        ContactForceBinner(
+            cloth.get_vertex_positions_output_port().size() // 3, len(limb.sensors), scenario.f_max
+        ),
     )
-    if scenario.controller == "linear":
-        controller = LinearController(num_sensors, control.linear_speed, control.time_step)
-    else:
-        policy = SpherePolicy.load(policy_directory(POLICIES[scenario.controller]))
-        controller = HapticSpherePolicy(policy, num_sensors, control.length_scale)
-    builder.AddNamedSystem(f"{scenario.controller}_controller", controller)
+    builder.Connect(
+        cloth.get_vertex_positions_output_port(), binner.get_vertex_positions_input_port()
+    )
+    builder.Connect(cloth.get_contact_forces_output_port(), binner.get_contact_forces_input_port())
+    builder.Connect(
+        limb.geometry.get_sensor_positions_output_port(), binner.get_sensor_positions_input_port()
+    )
+    return binner.get_haptic_forces_output_port()
+
+
+def _add_control(
+    builder: DiagramBuilder,
+    scenario: Scenario,
+    garment: Garment,
+    cloth: ClothSimulator,
+    limb: _Limb,
+    haptic_forces: OutputPort,
+    velocity_input: str | None,
+) -> tuple[GuidePath, OutputPort | None]:
+    """The guide path, the scenario's controller (or the exported velocity input) and the
+    IK that reconciles the sensors' velocities. Returns the guide path and the port of the
+    velocities given to the IK (None when they all come from the exported input)."""
+    control, timing = scenario.control, scenario.timing
+    num_sensors = len(limb.sensors)
+    sensor_positions = limb.geometry.get_sensor_positions_output_port()
     guide_kwargs = dict(
         time_step=control.time_step,
-        control_start_time=control_start,
+        control_start_time=timing.settle + timing.interpolation,
         exit_offset=control.exit_offset,
         advance_radius=control.advance_radius,
         advance_step=control.advance_step,
         lookahead=control.lookahead,
     )
+    num_vertices = garment.num_vertices
     if control.straight_path:
-        guide = GuidePath(num_vertices, num_sensors, fixed_points=fixed_points, **guide_kwargs)
+        guide = GuidePath(num_vertices, num_sensors, fixed_points=limb.fixed_points, **guide_kwargs)
     else:
+        route_loops = [garment.loops[name] for name in garment.route]
         guide = GuidePath(num_vertices, num_sensors, route_loops=route_loops, **guide_kwargs)
     builder.AddNamedSystem("guide_path", guide)
+    builder.Connect(
+        cloth.get_vertex_positions_output_port(), guide.get_vertex_positions_input_port()
+    )
+    builder.Connect(sensor_positions, guide.get_sensor_positions_input_port())
+
     ik = builder.AddNamedSystem(
         "haptic_ik",
         HapticIK(
-            plant,
-            sensors,
-            q_rest,
-            q_initial,
+            limb.plant,
+            limb.sensors,
+            limb.q_rest,
+            limb.q_initial,
             time_step=control.time_step,
             settle_time=timing.settle,
             interpolation_time=timing.interpolation,
             leading_weight=control.leading_weight,
         ),
     )
+    builder.Connect(
+        ik.get_joint_positions_output_port(), limb.geometry.get_joint_positions_input_port()
+    )
+    if velocity_input == "sensors" or (velocity_input == "leading" and num_sensors == 1):
+        builder.ExportInput(ik.get_sensor_velocities_input_port(), VELOCITY_INPUTS[velocity_input])
+        return guide, None
+
+    controller = _add_controller(builder, scenario, num_sensors)
+    builder.Connect(sensor_positions, controller.get_sensor_positions_input_port())
+    builder.Connect(
+        guide.get_leading_target_output_port(), controller.get_leading_target_input_port()
+    )
+    if isinstance(controller, HapticSpherePolicy):
+        builder.Connect(haptic_forces, controller.get_haptic_forces_input_port())
+    velocities = controller.get_sensor_velocities_output_port()
+    if velocity_input == "leading":
+        # The trailing rows of the controller's output, after an external leading row.
+        split = builder.AddNamedSystem(
+            "controller_split", Demultiplexer([3, 3 * (num_sensors - 1)])
+        )
+        join = builder.AddNamedSystem("leading_override", Multiplexer([3, 3 * (num_sensors - 1)]))
+        builder.Connect(velocities, split.get_input_port())
+        builder.Connect(split.get_output_port(1), join.get_input_port(1))
+        builder.ExportInput(join.get_input_port(0), VELOCITY_INPUTS["leading"])
+        velocities = join.get_output_port()
+    builder.Connect(velocities, ik.get_sensor_velocities_input_port())
+    return guide, velocities
+
+
+def _add_controller(
+    builder: DiagramBuilder, scenario: Scenario, num_sensors: int
+) -> HapticSpherePolicy | LinearController:
+    control = scenario.control
+    if scenario.controller == "linear":
+        controller = LinearController(num_sensors, control.linear_speed, control.time_step)
+    else:
+        policy = SpherePolicy.load(policy_directory(POLICIES[scenario.controller]))
+        controller = HapticSpherePolicy(policy, num_sensors, control.length_scale)
+    return builder.AddNamedSystem(f"{scenario.controller}_controller", controller)
+
+
+def _add_monitoring(
+    builder: DiagramBuilder,
+    scenario: Scenario,
+    garment: Garment,
+    cloth: ClothSimulator,
+    limb: _Limb,
+    haptic_forces: OutputPort,
+) -> TrialMonitor:
+    """The TrialMonitor that decides success, tearing, instability and timeout."""
+    route_loops = [garment.loops[name] for name in garment.route]
+    timing = scenario.timing
     monitor = builder.AddNamedSystem(
         "trial_monitor",
         TrialMonitor(
-            num_vertices,
-            num_sensors,
+            garment.num_vertices,
+            len(limb.sensors),
             route_loops[-1],
             route_loops[-2] if len(route_loops) > 1 else None,
-            control_start_time=control_start,
+            control_start_time=timing.settle + timing.interpolation,
             control_duration=timing.control,
             strain_limit=scenario.strain_limit,
             force_limit=1.0,
-            time_step=control.time_step,
+            time_step=scenario.control.time_step,
         ),
     )
-    to_pose = builder.AddNamedSystem(
-        "limb_pose", MultibodyPositionToGeometryPose(plant, input_multibody_state=False)
-    )
-
     connect = builder.Connect
-    joint_positions = ik.get_joint_positions_output_port()
-    sensor_positions = geometry.get_sensor_positions_output_port()
-    vertex_positions = cloth.get_vertex_positions_output_port()
-    haptic_forces = binner.get_haptic_forces_output_port()
-    leading_target = guide.get_leading_target_output_port()
-    connect(joint_positions, geometry.get_joint_positions_input_port())
-    connect(joint_positions, to_pose.get_input_port())
-    connect(to_pose.get_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
-    connect(geometry.get_capsules_output_port(), cloth.get_capsules_input_port())
-    connect(vertex_positions, binner.get_vertex_positions_input_port())
-    connect(cloth.get_contact_forces_output_port(), binner.get_contact_forces_input_port())
-    connect(sensor_positions, binner.get_sensor_positions_input_port())
-    connect(vertex_positions, guide.get_vertex_positions_input_port())
-    connect(sensor_positions, guide.get_sensor_positions_input_port())
-    connect(sensor_positions, controller.get_sensor_positions_input_port())
-    connect(leading_target, controller.get_leading_target_input_port())
-    if isinstance(controller, HapticSpherePolicy):
-        connect(haptic_forces, controller.get_haptic_forces_input_port())
-    connect(controller.get_sensor_velocities_output_port(), ik.get_sensor_velocities_input_port())
-    connect(sensor_positions, monitor.get_sensor_positions_input_port())
+    connect(
+        limb.geometry.get_sensor_positions_output_port(), monitor.get_sensor_positions_input_port()
+    )
     connect(haptic_forces, monitor.get_haptic_forces_input_port())
-    connect(vertex_positions, monitor.get_vertex_positions_input_port())
+    connect(cloth.get_vertex_positions_output_port(), monitor.get_vertex_positions_input_port())
     connect(cloth.get_max_edge_strain_output_port(), monitor.get_max_edge_strain_input_port())
     connect(cloth.get_cloth_status_output_port(), monitor.get_cloth_status_input_port())
+    return monitor
 
+
+def _add_limb_drawing(builder: DiagramBuilder, limb: _Limb) -> None:
+    """The limb's geometry poses in SceneGraph, from the IK's joint positions."""
+    to_pose = builder.AddNamedSystem(
+        "limb_pose", MultibodyPositionToGeometryPose(limb.plant, input_multibody_state=False)
+    )
+    ik = builder.GetSubsystemByName("haptic_ik")
+    builder.Connect(ik.get_joint_positions_output_port(), to_pose.get_input_port())
+    builder.Connect(
+        to_pose.get_output_port(),
+        limb.scene_graph.get_source_pose_port(limb.plant.get_source_id()),
+    )
+
+
+def _add_visualization(
+    builder: DiagramBuilder,
+    meshcat,
+    garment: Garment,
+    cloth: ClothSimulator,
+    limb: _Limb,
+    haptic_forces: OutputPort,
+    guide: GuidePath,
+) -> tuple[MeshcatVisualizer, ClothVisualizer]:
+    """The translucent limb and the cloth, sensors, forces and guide path in `meshcat`."""
+    # A translucent limb shows the haptic sensors along its medial axis.
+    params = MeshcatVisualizerParams(
+        role=Role.kIllustration,
+        prefix="limb",
+        enable_alpha_slider=True,
+        initial_alpha_slider_value=0.45,
+    )
+    meshcat_visualizer = MeshcatVisualizer.AddToBuilder(builder, limb.scene_graph, meshcat, params)
+    # The garments hang below the world origin, where the ground grid would cut them.
+    meshcat.SetProperty("/Grid", "visible", False)
+    low, high = garment.vertices.min(axis=0), garment.vertices.max(axis=0)
+    centre = (low + high) / 2.0
+    size = float(np.max(high - low))
+    meshcat.SetCameraPose(centre + size * np.array([0.9, -1.6, 0.5]), centre)
+    cloth_visualizer = builder.AddNamedSystem(
+        "cloth_visualizer",
+        ClothVisualizer(
+            meshcat, garment.faces, len(limb.sensors), num_vertices=garment.num_vertices
+        ),
+    )
+    connect = builder.Connect
+    connect(
+        cloth.get_vertex_positions_output_port(), cloth_visualizer.get_vertex_positions_input_port()
+    )
+    connect(
+        limb.geometry.get_sensor_positions_output_port(),
+        cloth_visualizer.get_sensor_positions_input_port(),
+    )
+    connect(haptic_forces, cloth_visualizer.get_haptic_forces_input_port())
+    connect(
+        guide.get_leading_target_output_port(), cloth_visualizer.get_leading_target_input_port()
+    )
+    connect(guide.get_guide_curve_output_port(), cloth_visualizer.get_guide_curve_input_port())
+    return meshcat_visualizer, cloth_visualizer
+
+
+def MakeDressingDiagram(
+    scenario: Scenario, meshcat=None, *, velocity_input: str | None = None
+) -> tuple[Diagram, DressingHandles]:
+    """Build the dressing Diagram of `scenario`; draw the limb and cloth into `meshcat`
+    when one is given (nothing is drawn otherwise). `velocity_input` (None, `"leading"` or
+    `"sensors"`, see `VELOCITY_INPUTS`) exports an input port for external velocities.
+    Raises ScenarioError for a scenario that cannot be built."""
+    if velocity_input is not None and velocity_input not in VELOCITY_INPUTS:
+        raise ValueError(
+            f"velocity_input must be None or one of {sorted(VELOCITY_INPUTS)}, "
+            f"got {velocity_input!r}"
+        )
+    rng = np.random.default_rng(scenario.seed)
+    garment, drawn = make_garment(scenario.garment, rng)
+    cloth_params = garment_cloth_params(scenario, garment)
+
+    builder = DiagramBuilder()
+    limb = _add_limb(builder, scenario, garment, rng)
+    drawn.update(limb.drawn)
+    cloth = _add_cloth(builder, garment, cloth_params, limb)
+    haptic_forces = _add_sensing(builder, scenario, cloth, limb)
+    guide, velocities = _add_control(
+        builder, scenario, garment, cloth, limb, haptic_forces, velocity_input
+    )
+    monitor = _add_monitoring(builder, scenario, garment, cloth, limb, haptic_forces)
+    _add_limb_drawing(builder, limb)
     meshcat_visualizer = cloth_visualizer = None
     if meshcat is not None:
-        # A translucent limb shows the haptic sensors along its medial axis.
-        params = MeshcatVisualizerParams(
-            role=Role.kIllustration,
-            prefix="limb",
-            enable_alpha_slider=True,
-            initial_alpha_slider_value=0.45,
+        meshcat_visualizer, cloth_visualizer = _add_visualization(
+            builder, meshcat, garment, cloth, limb, haptic_forces, guide
         )
-        meshcat_visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
-        # The garments hang below the world origin, where the ground grid would cut them.
-        meshcat.SetProperty("/Grid", "visible", False)
-        low, high = garment.vertices.min(axis=0), garment.vertices.max(axis=0)
-        centre = (low + high) / 2.0
-        size = float(np.max(high - low))
-        meshcat.SetCameraPose(centre + size * np.array([0.9, -1.6, 0.5]), centre)
-        cloth_visualizer = builder.AddNamedSystem(
-            "cloth_visualizer",
-            ClothVisualizer(meshcat, garment.faces, num_sensors, num_vertices=num_vertices),
-        )
-        connect(vertex_positions, cloth_visualizer.get_vertex_positions_input_port())
-        connect(sensor_positions, cloth_visualizer.get_sensor_positions_input_port())
-        connect(haptic_forces, cloth_visualizer.get_haptic_forces_input_port())
-        connect(leading_target, cloth_visualizer.get_leading_target_input_port())
-        connect(guide.get_guide_curve_output_port(), cloth_visualizer.get_guide_curve_input_port())
+
+    exported = {
+        "joint_positions": builder.GetSubsystemByName(
+            "haptic_ik"
+        ).get_joint_positions_output_port(),
+        "sensor_positions": limb.geometry.get_sensor_positions_output_port(),
+        "haptic_forces": haptic_forces,
+        "leading_target": guide.get_leading_target_output_port(),
+        "guide_curve": guide.get_guide_curve_output_port(),
+        "vertex_positions": cloth.get_vertex_positions_output_port(),
+        "max_edge_strain": cloth.get_max_edge_strain_output_port(),
+        "cloth_status": cloth.get_cloth_status_output_port(),
+        "trial_outcome": monitor.get_trial_outcome_output_port(),
+    }
+    for name, port in exported.items():
+        builder.ExportOutput(port, name)
+    if velocities is not None:
+        builder.ExportOutput(velocities, "sensor_velocities")
 
     diagram = builder.Build()
     diagram.set_name(f"dressing_{scenario.task}_{scenario.controller}")
     handles = DressingHandles(
-        plant=plant,
-        scene_graph=scene_graph,
-        cloth=cloth,
-        geometry=geometry,
-        binner=binner,
-        controller=controller,
-        guide_path=guide,
-        ik=ik,
+        plant=limb.plant,
+        sensors=limb.sensors,
         monitor=monitor,
         garment=garment,
-        pinned_indices=pinned_indices,
-        route_loops=route_loops,
-        q_rest=q_rest,
-        q_initial=q_initial,
-        initial_condition=drawn,
         cloth_params=cloth_params,
+        q_initial=limb.q_initial,
+        initial_condition=drawn,
         meshcat_visualizer=meshcat_visualizer,
         cloth_visualizer=cloth_visualizer,
     )

@@ -36,7 +36,8 @@ def test_every_task_and_controller_builds_fully_connected(task, controller):
     assert missing == []
     names = {system.get_name() for system in diagram.GetSystems()}
     assert {"cloth", "haptic_ik", "guide_path", "trial_monitor", "force_binner"} <= names
-    assert handles.geometry.num_sensors() >= 1
+    assert len(handles.sensors) >= 1
+    assert diagram.GetOutputPort("sensor_positions").size() == 3 * len(handles.sensors)
     lower = handles.plant.GetPositionLowerLimits()
     upper = handles.plant.GetPositionUpperLimits()
     assert np.all((lower <= handles.q_initial) & (handles.q_initial <= upper))
@@ -86,18 +87,15 @@ def test_uniform_rotation_is_a_rotation_spread_over_the_sphere():
 
 def test_closed_loop_tube_advances_the_sphere_along_its_path():
     scenario = load_scenario("tube", seed=1, scenario_text=SHORT)
-    diagram, handles = MakeDressingDiagram(scenario)
+    diagram, _ = MakeDressingDiagram(scenario)
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    geometry_context = handles.geometry.GetMyContextFromRoot(context)
-    sensors = handles.geometry.get_sensor_positions_output_port()
+    sensors = diagram.GetOutputPort("sensor_positions")
     simulator.AdvanceTo(scenario.timing.settle + scenario.timing.interpolation)
-    start = sensors.Eval(geometry_context)[:3].copy()
-    target = handles.guide_path.get_leading_target_output_port().Eval(
-        handles.guide_path.GetMyContextFromRoot(context)
-    )
+    start = sensors.Eval(context)[:3].copy()
+    target = diagram.GetOutputPort("leading_target").Eval(context)
     simulator.AdvanceTo(simulator.get_context().get_time() + 0.5)
-    moved = sensors.Eval(geometry_context)[:3] - start
+    moved = sensors.Eval(context)[:3] - start
     direction = (target - start) / np.linalg.norm(target - start)
     assert moved @ direction > 0.03
 
@@ -116,7 +114,7 @@ def test_a_user_limb_made_of_capsules_gets_sensors(tmp_path):
     limb.write_text(USER_LIMB)
     scenario = load_scenario("tube", scenario_text=f"limb: {{model: {limb}}}")
     _, handles = MakeDressingDiagram(scenario)
-    sensors = handles.geometry.sensors()
+    sensors = handles.sensors
     assert len(sensors) >= 5
     assert sensors[0].body_name == "tip"
 
@@ -168,3 +166,40 @@ def test_a_failure_inside_a_system_is_an_error_trial_with_its_message(monkeypatc
     result = run_trial(load_scenario("tube", scenario_text=SHORT))
     assert (result.success, result.failure) == (False, "error")
     assert "policy weights are corrupt" in result.to_dict()["message"]
+
+
+def test_the_leading_velocity_input_replaces_only_the_leading_row():
+    scenario = load_scenario("jacket", scenario_text=SHORT)
+    dut, handles = MakeDressingDiagram(scenario, velocity_input="leading")
+    num_sensors = len(handles.sensors)
+    assert num_sensors > 1
+    context = dut.CreateDefaultContext()
+    leading = np.array([0.1, -0.2, 0.3])
+    dut.GetInputPort("leading_velocity").FixValue(context, leading)
+    velocities = dut.GetOutputPort("sensor_velocities").Eval(context).reshape(-1, 3)
+    controller = dut.GetSubsystemByName("haptic_controller")
+    own = controller.get_sensor_velocities_output_port().Eval(
+        controller.GetMyContextFromRoot(context)
+    )
+    np.testing.assert_array_equal(velocities[0], leading)
+    np.testing.assert_array_equal(velocities[1:].ravel(), own[3:])
+    assert np.any(own[:3] != leading)
+
+
+def test_the_sensor_velocities_input_replaces_the_controller():
+    dut, handles = MakeDressingDiagram(load_scenario("jacket"), velocity_input="sensors")
+    assert dut.GetInputPort("sensor_velocities").size() == 3 * len(handles.sensors)
+    names = {system.get_name() for system in dut.GetSystems()}
+    assert not any(name.endswith("_controller") for name in names)
+    assert not dut.HasOutputPort("sensor_velocities")
+
+
+def test_without_a_velocity_input_the_diagram_has_no_input_ports():
+    dut, _ = MakeDressingDiagram(load_scenario("tube"))
+    assert dut.num_input_ports() == 0
+    assert dut.HasOutputPort("trial_outcome") and dut.HasOutputPort("haptic_forces")
+
+
+def test_an_unknown_velocity_input_is_a_clear_error():
+    with pytest.raises(ValueError, match="velocity_input.*'leading'"):
+        MakeDressingDiagram(load_scenario("tube"), velocity_input="hand")
