@@ -36,8 +36,9 @@ class TrialResult:
     """The outcome of one trial.
 
     success; time_to_completion [s] from the start of control (success only) or None;
-    failure: `torn`, `timeout`, `unstable`, `error` or None; max_normalized_force [-]:
-    the largest sensor force / F_max during control; sim_seconds [s] simulated;
+    failure: `torn`, `stalled`, `timeout`, `unstable`, `error` or None;
+    max_normalized_force [-]: the largest sensor force / F_max during control;
+    max_edge_strain [-]: the largest edge strain during control; sim_seconds [s] simulated;
     wall_seconds [s] of the whole trial (building included); friction [-] of the cloth;
     initial_condition: the values drawn from the seed; message: what went wrong for
     `error`; part_seconds: wall seconds [s] of the simulation split into cloth, ik,
@@ -51,6 +52,7 @@ class TrialResult:
     time_to_completion: float | None
     failure: str | None
     max_normalized_force: float
+    max_edge_strain: float
     sim_seconds: float
     wall_seconds: float
     friction: float
@@ -138,6 +140,7 @@ def run_trial(
         time_to_completion=outcome.time_to_completion if success else None,
         failure=None if success else failure,
         max_normalized_force=float(outcome.max_normalized_force),
+        max_edge_strain=float(outcome.max_edge_strain),
         sim_seconds=float(context.get_time()),
         wall_seconds=time.perf_counter() - start,
         friction=float(handles.cloth_params.friction),

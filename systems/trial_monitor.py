@@ -1,9 +1,12 @@
 """The outcome of one dressing trial: success, time to completion, failure cause.
 
 Success (paper, section IV): the end effector passes out through the last loop of the
-route. Failures: `torn` (a sensor's normalized force exceeds `force_limit`, i.e. F_max,
-or an edge's strain exceeds `strain_limit`), `timeout` (no success within
-`control_duration` of control), `unstable` (the cloth simulator reports a blow-up).
+route, i.e. crosses the loop's plane within one mean loop radius of its centre
+(`systems.loop_crossing`). Failures: `torn` (a sensor's normalized force exceeds
+`force_limit`, i.e. F_max, or an edge's strain exceeds `strain_limit`), `stalled` (no
+success within `control_duration` of control, the hand staying within `stall_distance` of
+where it was `stall_window` before the end), `timeout` (any other end of the control time
+without success), `unstable` (the cloth simulator reports a blow-up).
 """
 
 from __future__ import annotations
@@ -14,42 +17,32 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from systems.guide_path import checked_loop, fit_loop_plane
+from systems.guide_path import checked_loop
+from systems.loop_crossing import loop_crossing
 
-FAILURES = ("torn", "timeout", "unstable")
+FAILURES = ("torn", "timeout", "unstable", "stalled")
 
-# Discrete state layout.
-_DECIDED, _SUCCESS, _FAILURE, _TIME, _MAX_FORCE, _ENTERED, _STARTED = range(7)
-_START = slice(7, 10)
+# Discrete state layout: flags and maxima, the hand at the start of control, at the
+# previous update, and at the start of the stall window.
+_DECIDED, _SUCCESS, _FAILURE, _TIME, _MAX_FORCE, _STARTED, _MAX_STRAIN = range(7)
+_ANCHORED, _EXCURSION = 7, 8
+_START, _PREVIOUS, _ANCHOR = slice(9, 12), slice(12, 15), slice(15, 18)
+_STATE_SIZE = 18
 
 
 @dataclass
 class TrialOutcome:
     """`decided`: the trial is over; `success`; `failure`: one of FAILURES or None;
     `time_to_completion` [s] from the start of control (success only) or None;
-    `max_normalized_force` [-]: largest sensor force / F_max seen during control."""
+    `max_normalized_force` [-]: largest sensor force / F_max seen during control;
+    `max_edge_strain` [-]: largest edge strain seen during control."""
 
     decided: bool = False
     success: bool = False
     failure: str | None = None
     time_to_completion: float | None = None
     max_normalized_force: float = 0.0
-
-
-def exit_plane_coordinates(
-    point: np.ndarray, loop_points: np.ndarray, direction: np.ndarray
-) -> tuple[float, float, float]:
-    """Where `point` (3,) [m] lies relative to a loop (n, 3) [m] crossed along `direction`
-    (3,): signed distance [m] beyond the loop's fitted plane (positive = past the loop
-    along the route), distance [m] from the loop's axis (the plane normal through its
-    centroid), and the loop's mean radius [m] in its plane."""
-    centroid, normal = fit_loop_plane(loop_points, direction)
-    offset = point - centroid
-    along = float(offset @ normal)
-    lateral = float(np.linalg.norm(offset - along * normal))
-    rim = loop_points - centroid
-    rim -= np.outer(rim @ normal, normal)
-    return along, lateral, float(np.linalg.norm(rim, axis=1).mean())
+    max_edge_strain: float = 0.0
 
 
 class TrialMonitor(LeafSystem):
@@ -64,12 +57,14 @@ class TrialMonitor(LeafSystem):
     from `control_start_time` [s] for `control_duration` [s]: `torn` if any sensor's
     force magnitude exceeds `force_limit` [-] (1 = F_max) or `max_edge_strain` exceeds
     `strain_limit` [-] (edge length / rest length - 1; the default 1.0 means an edge
-    stretched to twice its rest length); success when the end effector, having been on
-    the near side, is more than `exit_margin` [m] beyond the plane fitted to `last_loop`
-    (vertex indices), oriented along the route (from `previous_loop`'s centroid, or the
-    hand's position at the start of control when None, toward the last loop), and within
-    `axis_radius_scale` loop radii of the loop's axis; `timeout` at the end of control.
-    A torn step is not a success. `monitor` stops a Simulator once decided.
+    stretched to twice its rest length); success when the end effector's step since the
+    previous update crosses the plane fitted to `last_loop` (vertex indices), oriented
+    along the route (from `previous_loop`'s centroid, or the hand's position at the start
+    of control when None, toward the last loop), from the near to the far side within one
+    mean loop radius of its centre (`loop_crossing`); a crossing further out is no
+    success. At the end of control: `stalled` if the end effector stayed within
+    `stall_distance` [m] of its position `stall_window` [s] before the end, else
+    `timeout`. A torn step is not a success. `monitor` stops a Simulator once decided.
     """
 
     def __init__(
@@ -83,8 +78,8 @@ class TrialMonitor(LeafSystem):
         control_duration: float = 10.0,
         strain_limit: float = 1.0,
         force_limit: float = 1.0,
-        exit_margin: float = 0.02,
-        axis_radius_scale: float = 1.5,
+        stall_window: float = 2.0,
+        stall_distance: float = 0.01,
         time_step: float = 0.01,
     ):
         super().__init__()
@@ -102,8 +97,12 @@ class TrialMonitor(LeafSystem):
         self._control_duration = float(control_duration)
         self._strain_limit = float(strain_limit)
         self._force_limit = float(force_limit)
-        self._exit_margin = float(exit_margin)
-        self._axis_radius_scale = float(axis_radius_scale)
+        if not (0 < stall_window <= control_duration and stall_distance > 0):
+            raise ValueError(
+                "stall_window must be in (0, control_duration], stall_distance positive"
+            )
+        self._stall_window = float(stall_window)
+        self._stall_distance = float(stall_distance)
         self._time_step = float(time_step)
 
         self._sensor_positions_port = self.DeclareVectorInputPort(
@@ -117,7 +116,7 @@ class TrialMonitor(LeafSystem):
         )
         self._max_edge_strain_port = self.DeclareVectorInputPort(name="max_edge_strain", size=1)
         self._cloth_status_port = self.DeclareVectorInputPort(name="cloth_status", size=1)
-        self._state_index = self.DeclareDiscreteState(10)
+        self._state_index = self.DeclareDiscreteState(_STATE_SIZE)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self._time_step, offset_sec=0.0, update=self._update
         )
@@ -156,6 +155,7 @@ class TrialMonitor(LeafSystem):
             failure=FAILURES[failure - 1] if failure else None,
             time_to_completion=float(state[_TIME]) if state[_SUCCESS] else None,
             max_normalized_force=float(state[_MAX_FORCE]),
+            max_edge_strain=float(state[_MAX_STRAIN]),
         )
 
     def monitor(self, root_context) -> EventStatus:
@@ -185,10 +185,12 @@ class TrialMonitor(LeafSystem):
         if not state[_STARTED]:
             state[_STARTED] = 1
             state[_START] = hand
+            state[_PREVIOUS] = hand
         forces = self._haptic_forces_port.Eval(context).reshape(-1, 3)
         force = float(np.linalg.norm(forces, axis=1).max())
         state[_MAX_FORCE] = max(state[_MAX_FORCE], force)
         strain = self._max_edge_strain_port.Eval(context)[0]
+        state[_MAX_STRAIN] = max(state[_MAX_STRAIN], strain)
         vertices = self._vertex_positions_port.Eval(context).reshape(-1, 3)
         loop_points = vertices[self._last_loop]
         before = (
@@ -196,16 +198,22 @@ class TrialMonitor(LeafSystem):
             if self._previous_loop is None
             else vertices[self._previous_loop].mean(axis=0)
         )
-        along, lateral, radius = exit_plane_coordinates(
-            hand, loop_points, loop_points.mean(axis=0) - before
+        crossing = loop_crossing(
+            state[_PREVIOUS], hand, loop_points, loop_points.mean(axis=0) - before
         )
+        state[_PREVIOUS] = hand
         if force > self._force_limit or strain > self._strain_limit:
             state[[_DECIDED, _FAILURE]] = [1, 1 + FAILURES.index("torn")]
-        elif along > self._exit_margin:
-            if state[_ENTERED] and lateral <= self._axis_radius_scale * radius:
-                state[[_DECIDED, _SUCCESS, _TIME]] = [1, 1, max(elapsed, 0.0)]
-        else:
-            state[_ENTERED] = 1
+        elif crossing is not None and crossing.inside:
+            state[[_DECIDED, _SUCCESS, _TIME]] = [1, 1, max(elapsed, 0.0)]
+        if elapsed >= self._control_duration - self._stall_window - 0.5 * self._time_step:
+            if not state[_ANCHORED]:
+                state[_ANCHORED] = 1
+                state[_ANCHOR] = hand
+            excursion = float(np.linalg.norm(hand - state[_ANCHOR]))
+            state[_EXCURSION] = max(state[_EXCURSION], excursion)
         if not state[_DECIDED] and elapsed >= self._control_duration - 0.5 * self._time_step:
-            state[[_DECIDED, _FAILURE]] = [1, 1 + FAILURES.index("timeout")]
+            stalled = state[_EXCURSION] < self._stall_distance
+            cause = "stalled" if stalled else "timeout"
+            state[[_DECIDED, _FAILURE]] = [1, 1 + FAILURES.index(cause)]
         discrete_state.set_value(self._state_index, state)

@@ -1,10 +1,10 @@
-"""The trial monitor decides success, torn, timeout and unstable on hand-made inputs."""
+"""The trial monitor decides success, torn, stalled, timeout and unstable on hand-made inputs."""
 
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator, SimulatorStatus
 
-from systems.trial_monitor import TrialMonitor, TrialOutcome, exit_plane_coordinates
+from systems.trial_monitor import TrialMonitor, TrialOutcome
 
 LOOP_SIZE = 16
 NUM_SENSORS = 2
@@ -56,14 +56,6 @@ class Trial:
         return self.dut.get_trial_outcome_output_port().Eval(self.context)
 
 
-def test_exit_plane_coordinates():
-    vertices, _, cuff = cuff_and_opening()
-    along, lateral, radius = exit_plane_coordinates(
-        np.array([0.03, 0.04, 0.2]), vertices[cuff], np.array([0, 0, 1.0])
-    )
-    assert (along, lateral, radius) == pytest.approx((0.2, 0.05, 0.1))
-
-
 @pytest.mark.parametrize("previous", [True, False])
 def test_success_when_the_hand_passes_out_through_the_last_loop(previous):
     trial = Trial(previous=previous)
@@ -82,15 +74,61 @@ def test_passing_outside_the_loop_is_no_success():
     trial.run(CONTROL_START + 0.2)
     trial.set(hand=[0.5, 0.0, 0.05])  # beyond the cuff's plane but far from its axis
     outcome, _ = trial.run(CONTROL_START + 2.5)
-    assert outcome.decided and not outcome.success and outcome.failure == "timeout"
+    assert outcome.decided and not outcome.success
     assert outcome.time_to_completion is None
+
+
+def test_a_hand_sliding_along_the_outside_of_the_cuff_then_onto_its_axis_fails():
+    """Crossing the plane just outside the rim (0.12 m from the centre of a 0.1 m cuff)
+    is no success, even though the hand then moves to the cuff's axis beyond the plane."""
+    trial = Trial()
+    trial.set(hand=[0.12, 0.0, -0.05])
+    trial.run(CONTROL_START + 0.2)
+    trial.set(hand=[0.12, 0.0, 0.03])
+    outcome, _ = trial.run(CONTROL_START + 0.4)
+    assert not outcome.decided
+    trial.set(hand=[0.0, 0.0, 0.03])
+    outcome, _ = trial.run(CONTROL_START + 2.5)
+    assert outcome.decided and not outcome.success
+
+
+def test_crossing_just_inside_the_rim_succeeds():
+    trial = Trial()
+    trial.set(hand=[0.09, 0.0, -0.05])
+    trial.run(CONTROL_START + 0.2)
+    trial.set(hand=[0.09, 0.0, 0.03])
+    outcome, _ = trial.run(CONTROL_START + 0.4)
+    assert outcome.decided and outcome.success
 
 
 def test_starting_beyond_the_loop_is_no_success():
     trial = Trial()
     trial.set(hand=[0.0, 0.0, 0.05])
     outcome, _ = trial.run(CONTROL_START + 2.5)
-    assert outcome.failure == "timeout"
+    assert outcome.decided and not outcome.success
+
+
+def test_a_hand_at_rest_at_the_end_stalled():
+    trial = Trial()
+    outcome, _ = trial.run(CONTROL_START + 2.5)
+    assert outcome.decided and outcome.failure == "stalled"
+
+
+def test_a_hand_still_moving_at_the_end_timed_out():
+    """The hand moves 2 cm within the last 2 s of control without reaching the cuff."""
+    trial = Trial()
+    trial.run(CONTROL_START + 1.0)
+    trial.set(hand=[0.0, 0.0, -0.28])
+    outcome, _ = trial.run(CONTROL_START + 2.5)
+    assert outcome.decided and outcome.failure == "timeout"
+
+
+def test_a_hand_that_moved_only_before_the_stall_window_stalled():
+    trial = Trial(stall_window=1.0)
+    trial.run(CONTROL_START + 0.5)
+    trial.set(hand=[0.0, 0.0, -0.2])  # a 10 cm move, then at rest for the last 1.5 s
+    outcome, _ = trial.run(CONTROL_START + 2.5)
+    assert outcome.failure == "stalled"
 
 
 @pytest.mark.parametrize(
@@ -117,6 +155,15 @@ def test_max_force_is_recorded():
     assert outcome.max_normalized_force == pytest.approx(0.5)
 
 
+def test_max_strain_is_recorded():
+    trial = Trial(strain_limit=1.0)
+    trial.set(hand=[0, 0, -0.3], strain=0.4)
+    trial.run(CONTROL_START + 0.2)
+    trial.set(hand=[0, 0, -0.3], strain=0.1)
+    outcome, _ = trial.run(CONTROL_START + 0.4)
+    assert outcome.max_edge_strain == pytest.approx(0.4)
+
+
 def test_unstable_at_any_time():
     trial = Trial()
     trial.set(hand=[0, 0, -0.3], status=1.0)
@@ -130,3 +177,5 @@ def test_bad_loops_are_rejected():
         TrialMonitor(10, 1, np.arange(8, 12))
     with pytest.raises(ValueError, match="at least 3"):
         TrialMonitor(10, 1, np.arange(2))
+    with pytest.raises(ValueError, match="stall_window"):
+        TrialMonitor(10, 1, np.arange(3), control_duration=1.0, stall_window=2.0)
