@@ -1,6 +1,7 @@
 """Batch evaluation of dressing trials: trial specs, a resumable journal and two backends.
 
-A batch is a list of `TrialSpec`s (task, controller, trial index, seed, friction). Each
+A batch is a list of `TrialSpec`s (task, controller, trial index, seed, and for a sweep
+the friction or the value of another scenario field). Each
 trial's seed is derived from the batch seed, the task and the trial index only, so
 the three controllers meet the same drawn initial conditions (a paired comparison) and
 a record never depends on the number of workers or the order in which trials finish.
@@ -36,8 +37,11 @@ from multiprocessing.connection import wait
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 TRIALS_FILE = "trials.jsonl"
+# The swept field that TrialSpec.friction carries (its keys predate general sweeps).
+FRICTION_FIELD = "cloth.friction"
 BACKENDS = ("local", "ray")
 # Fields a trial function must return (those of `build.py --json` beyond the spec).
 RESULT_FIELDS = (
@@ -65,9 +69,12 @@ class BatchError(ValueError):
 class TrialSpec:
     """One trial of a batch.
 
-    `friction` [-] replaces the scenario's cloth friction when given (the sweep); None
-    keeps the scenario's own value. `scenario_text` is a YAML override passed to
-    `load_scenario` (e.g. a shorter control phase for quick checks).
+    `friction` [-] replaces the scenario's cloth friction when given (the friction
+    sweep); None keeps the scenario's own value. `sweep_field`, `sweep_value`: any other
+    scenario field (dotted path, e.g. `control.linear_speed`) and the value it takes in
+    this trial (a sweep of it). `scenario_text` is a YAML override passed to
+    `load_scenario` (e.g. a shorter control phase for quick checks); the swept field is
+    applied on top of it.
     """
 
     task: str
@@ -76,6 +83,8 @@ class TrialSpec:
     seed: int
     friction: float | None = None
     scenario_text: str = ""
+    sweep_field: str = ""
+    sweep_value: float | int | bool | str | None = None
 
     @property
     def key(self) -> str:
@@ -85,6 +94,8 @@ class TrialSpec:
             f"{self.task}/{self.controller}/friction={friction}"
             f"/trial={self.trial_index}/seed={self.seed}"
         )
+        if self.sweep_field:
+            key += f"/{self.sweep_field}={self.sweep_value!r}"
         if self.scenario_text:
             key += f"/override={zlib.crc32(self.scenario_text.encode()):08x}"
         return key
@@ -109,23 +120,104 @@ def make_specs(
     seed: int,
     frictions: Sequence[float | None] = (None,),
     scenario_text: str = "",
+    sweep_field: str = "",
+    sweep_values: Sequence = (None,),
 ) -> list[TrialSpec]:
-    """Every (trial index, task, controller, friction) combination, trial index outermost
-    so that a partly finished batch covers all cells evenly."""
+    """Every (trial index, task, controller, friction, swept value) combination, trial
+    index outermost so that a partly finished batch covers all cells evenly. The same
+    trial index has the same seed at every friction and swept value (a paired sweep)."""
     if trials < 1:
         raise BatchError(f"the number of trials must be >= 1, got {trials}")
-    if not tasks or not controllers or not frictions:
+    if not tasks or not controllers or not frictions or not sweep_values:
         raise BatchError("tasks, controllers and frictions must each name at least one value")
-    for name, values in (("task", tasks), ("controller", controllers), ("friction", frictions)):
-        if len(set(values)) != len(values):
+    if sweep_field and (sweep_field == FRICTION_FIELD or any(f is not None for f in frictions)):
+        raise BatchError(f"sweep {FRICTION_FIELD} through the frictions, not a second field")
+    for name, values in (
+        ("task", tasks),
+        ("controller", controllers),
+        ("friction", frictions),
+        ("swept value", sweep_values),
+    ):
+        if len({repr(value) for value in values}) != len(values):
             raise BatchError(f"repeated {name} in {list(values)}")
     return [
-        TrialSpec(task, controller, index, trial_seed(seed, task, index), friction, scenario_text)
+        TrialSpec(
+            task,
+            controller,
+            index,
+            trial_seed(seed, task, index),
+            friction,
+            scenario_text,
+            sweep_field,
+            value if sweep_field else None,
+        )
         for index in range(trials)
         for task in tasks
         for controller in controllers
         for friction in frictions
+        for value in sweep_values
     ]
+
+
+def parse_sweep(text: str) -> tuple[str, list]:
+    """`FIELD=V1,V2,...` or `FIELD=start:stop:count` as the field's dotted path and its
+    values (each item read as YAML: numbers, booleans or strings; a range gives floats
+    rounded to 6 decimals). Whether the field exists is checked against a scenario
+    (`sweep_override` and `load_scenario`)."""
+    field_path, separator, values_text = text.partition("=")
+    field_path = field_path.strip()
+    parts = field_path.split(".")
+    if not separator or not field_path or not all(part.isidentifier() for part in parts):
+        raise BatchError(
+            f"bad sweep {text!r}: give FIELD=V1,V2,... or FIELD=start:stop:count, "
+            "e.g. cloth.friction=0:1:26 or control.linear_speed=0.1,0.2"
+        )
+    if ":" in values_text:
+        try:
+            start, stop, count = values_text.split(":")
+            values = np.linspace(float(start), float(stop), int(count)).tolist()
+        except ValueError:
+            raise BatchError(f"bad sweep range {values_text!r}: give start:stop:count") from None
+        values = [round(value, 6) for value in values]
+    else:
+        try:
+            values = [yaml.safe_load(item) for item in values_text.split(",") if item.strip()]
+        except yaml.YAMLError:
+            raise BatchError(f"bad sweep values {values_text!r}") from None
+    if not values:
+        raise BatchError(f"bad sweep {text!r}: no value")
+    if any(isinstance(value, dict | list) or value is None for value in values):
+        raise BatchError(f"bad sweep {text!r}: each value must be a number, boolean or string")
+    return field_path, values
+
+
+def sweep_override(field_path: str, value) -> str:
+    """The YAML override that sets the dotted `field_path` of a scenario to `value`."""
+    nested = value
+    for part in reversed(field_path.split(".")):
+        nested = {part: nested}
+    return yaml.safe_dump(nested, default_flow_style=True).strip()
+
+
+def _deep_merge(base: dict, top: dict) -> dict:
+    merged = dict(base)
+    for name, value in top.items():
+        if isinstance(value, dict) and isinstance(merged.get(name), dict):
+            merged[name] = _deep_merge(merged[name], value)
+        else:
+            merged[name] = value
+    return merged
+
+
+def spec_scenario_text(spec: TrialSpec) -> str:
+    """The YAML override of the trial: its `scenario_text` with the swept field on top."""
+    if not spec.sweep_field:
+        return spec.scenario_text
+    base = yaml.safe_load(spec.scenario_text) if spec.scenario_text.strip() else {}
+    if not isinstance(base, dict):
+        raise BatchError(f"scenario_text is not a YAML mapping: {spec.scenario_text!r}")
+    top = yaml.safe_load(sweep_override(spec.sweep_field, spec.sweep_value))
+    return yaml.safe_dump(_deep_merge(base, top), default_flow_style=True).strip()
 
 
 def parse_frictions(text: str) -> list[float]:
@@ -155,7 +247,10 @@ def run_dressing_trial(spec: TrialSpec) -> dict:
     from diagrams.trial import run_trial
 
     scenario = load_scenario(
-        spec.task, controller=spec.controller, seed=spec.seed, scenario_text=spec.scenario_text
+        spec.task,
+        controller=spec.controller,
+        seed=spec.seed,
+        scenario_text=spec_scenario_text(spec),
     )
     if spec.friction is not None:
         scenario.cloth.friction = spec.friction
@@ -180,6 +275,11 @@ def spec_fields(spec: TrialSpec) -> dict:
         "trial_index": spec.trial_index,
         "seed": spec.seed,
         "friction": spec.friction,
+        **(
+            {"sweep_field": spec.sweep_field, "sweep_value": spec.sweep_value}
+            if spec.sweep_field
+            else {}
+        ),
     }
 
 
@@ -191,6 +291,7 @@ def failure_record(spec: TrialSpec, failure: str, message: str, wall_seconds: fl
         "time_to_completion": None,
         "failure": failure,
         "max_normalized_force": None,
+        "max_edge_strain": None,
         "sim_seconds": None,
         "wall_seconds": wall_seconds,
         "initial_condition": None,

@@ -4,13 +4,21 @@
         --controllers haptic,linear,penalty --trials 100 --workers 2 --seed 0 \
         --out results/table1
     python diagrams/evaluate.py --friction-sweep --trials 25 --out results/friction
+    python diagrams/evaluate.py --sweep control.linear_speed=0.1,0.2,0.4 --tasks jacket \
+        --controllers haptic,linear --trials 50 --out results/speed
+
+`--sweep FIELD=V1,V2,...` (or `FIELD=start:stop:count`) runs every cell at each value of
+any scenario field, named by its dotted path in `diagrams/scenarios.py` (e.g.
+`cloth.friction`, `control.linear_speed`, `timing.control`); the same trial indices (the
+same drawn initial conditions) meet every value. `--friction-sweep` is
+`--sweep cloth.friction=0:1:26` on the tube task.
 
 Each finished trial is appended to `OUT/trials.jsonl` at once; rerunning the same
 command skips the trials already there and rewrites the reports from all of them.
 At the end: `OUT/summary.json`, `OUT/table.md` and, for a sweep, one PNG per task.
-A sweep (`--friction-sweep`, or any `--frictions`) defaults to the tube task, 25
-trials and 26 frictions evenly spaced over [0, 1]; Table I to the four tasks, 100
-trials and each scenario's own friction (0.2).
+A sweep (`--friction-sweep`, `--frictions` or `--sweep`) defaults to the tube task and
+25 trials (a friction sweep to 26 frictions evenly spaced over [0, 1]); Table I to the
+four tasks, 100 trials and each scenario's own friction (0.2).
 """
 
 from __future__ import annotations
@@ -24,12 +32,15 @@ from pathlib import Path
 
 from diagrams.batch import (
     BACKENDS,
+    FRICTION_FIELD,
     BatchError,
     TrialSpec,
     make_specs,
     parse_frictions,
+    parse_sweep,
     run_batch,
     run_dressing_trial,
+    sweep_override,
 )
 from diagrams.report import write_reports
 
@@ -106,6 +117,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--frictions",
         help=f"a,b,c or start:stop:count; implies a sweep (default: {SWEEP_FRICTIONS})",
     )
+    parser.add_argument(
+        "--sweep",
+        metavar="FIELD=V1,V2,...",
+        help="sweep any scenario field (dotted path), values as a list or start:stop:count",
+    )
     parser.add_argument("--backend", choices=BACKENDS, default="local", help="(default: local)")
     parser.add_argument(
         "--address", help="Ray cluster address, with --backend ray (default: a local cluster)"
@@ -121,22 +137,51 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.address is not None and args.backend != "ray":
         parser.error("--address needs --backend ray")
-    sweep = args.friction_sweep or args.frictions is not None
+    if args.sweep is not None and (args.friction_sweep or args.frictions is not None):
+        parser.error("give --sweep or --friction-sweep/--frictions, not both")
+    sweep = args.friction_sweep or args.frictions is not None or args.sweep is not None
     tasks = _names(args.tasks) if args.tasks else list(SWEEP_TASKS if sweep else TABLE1_TASKS)
     controllers = _names(args.controllers)
     trials = args.trials if args.trials is not None else (SWEEP_TRIALS if sweep else TABLE1_TRIALS)
-    out = args.out or Path("results") / ("friction" if sweep else "table1")
+    sweep_field, sweep_values, frictions = "", [None], [None]
     try:
-        frictions = parse_frictions(args.frictions or SWEEP_FRICTIONS) if sweep else [None]
-        specs = make_specs(tasks, controllers, trials, args.seed, frictions)
+        if args.sweep is not None:
+            sweep_field, sweep_values = parse_sweep(args.sweep)
+        elif sweep:
+            sweep_field = FRICTION_FIELD
+            frictions = parse_frictions(args.frictions or SWEEP_FRICTIONS)
+        if sweep_field == FRICTION_FIELD and args.sweep is not None:
+            frictions = parse_frictions(args.sweep.partition("=")[2])
+            sweep_values = [None]
+        field_of_spec = "" if sweep_field == FRICTION_FIELD else sweep_field
+        specs = make_specs(
+            tasks,
+            controllers,
+            trials,
+            args.seed,
+            frictions,
+            sweep_field=field_of_spec,
+            sweep_values=sweep_values,
+        )
     except BatchError as error:
         parser.error(str(error))
+    default_out = sweep_field.replace(".", "_") if sweep_field else "table1"
+    if sweep_field == FRICTION_FIELD:
+        default_out = "friction"
+    out = args.out or Path("results") / default_out
 
-    from diagrams.scenarios import CONTROLLERS, known_tasks
+    from diagrams.scenarios import CONTROLLERS, ScenarioError, known_tasks, load_scenario
 
     unknown_tasks = [task for task in tasks if task not in known_tasks()]
     if unknown_tasks:
         parser.error(f"unknown tasks {unknown_tasks}; known: {', '.join(known_tasks())}")
+    if field_of_spec:
+        for task in tasks:
+            for value in sweep_values:
+                try:
+                    load_scenario(task, scenario_text=sweep_override(field_of_spec, value))
+                except (ScenarioError, ValueError, TypeError) as error:
+                    parser.error(f"--sweep {field_of_spec}={value!r} on task {task}: {error}")
     unknown_controllers = [name for name in controllers if name not in CONTROLLERS]
     if unknown_controllers:
         parser.error(f"unknown controllers {unknown_controllers}; known: {', '.join(CONTROLLERS)}")
@@ -145,7 +190,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "controllers": controllers,
         "trials": trials,
         "seed": args.seed,
-        "frictions": frictions if sweep else None,
+        "frictions": frictions if sweep_field == FRICTION_FIELD else None,
+        "sweep_field": sweep_field or None,
+        "sweep_values": (frictions if sweep_field == FRICTION_FIELD else sweep_values)
+        if sweep
+        else None,
         "backend": args.backend,
         "workers": args.workers,
         "trial_timeout": args.trial_timeout,

@@ -2,9 +2,11 @@
 
 `table.md` follows the layout of Table I of the paper (success rate SR and time to
 completion TC per task and controller) with a Wilson 95% score interval on each SR, the
-count of each failure cause, and the paper's own figures beside ours. A friction sweep
-gets a table per task (SR against friction) and a PNG of SR against friction for the
-controllers, with the outcome fractions (success, timeout, torn, ...) stacked below.
+count of each failure cause, the median and 95th percentile of each trial's largest
+sensed force and edge strain, and the paper's own figures beside ours. A sweep (of the
+friction or of any scenario field) gets a table per task (SR against the swept value) and
+a PNG of SR against it for the controllers, with the outcome fractions (success, stalled,
+torn, ...) stacked below.
 """
 
 from __future__ import annotations
@@ -15,13 +17,16 @@ import statistics
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 SUMMARY_FILE = "summary.json"
 TABLE_FILE = "table.md"
 Z_95 = 1.959963984540054  # two-sided 95% quantile of the standard normal
 CONTROLLER_NAMES = {"haptic": "Proposed", "linear": "Baseline 1", "penalty": "Baseline 2"}
 TASK_NAMES = {"tube": "Cloth Tube", "jacket": "Jacket", "shorts": "Shorts", "tshirt": "T-shirt"}
 # Failure causes in the order they are reported: the trial monitor's, then the batch's own.
-FAILURE_CAUSES = ("torn", "timeout", "unstable", "error", "hang")
+FAILURE_CAUSES = ("torn", "overforce", "stalled", "timeout", "unstable", "error", "hang")
+FRICTION_FIELD = "cloth.friction"
 # Table I of the paper (friction 0.2, 100 trials per cell): (SR [-], TC [s] or None).
 PAPER_TABLE1 = {
     ("tube", "haptic"): (1.00, 4.43),
@@ -40,7 +45,9 @@ PAPER_TABLE1 = {
 _OUTCOME_COLOURS = {
     "success": "#2ca02c",
     "timeout": "#ff7f0e",
+    "stalled": "#ffbb78",
     "torn": "#d62728",
+    "overforce": "#e377c2",
     "unstable": "#9467bd",
     "error": "#7f7f7f",
     "hang": "#bcbd22",
@@ -71,8 +78,16 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
     return low, high
 
 
+def _median_and_p95(values: Sequence[float]) -> tuple[float | None, float | None]:
+    if not values:
+        return None, None
+    return float(np.median(values)), float(np.percentile(values, 95))
+
+
 def summarize_cell(records: Sequence[dict]) -> dict:
-    """SR with its Wilson 95% interval, TC over the successes [s], failure counts."""
+    """SR with its Wilson 95% interval, TC over the successes [s], failure counts, and
+    the median and 95th percentile over trials of the largest sensed force (normalized
+    by F_max, and in N where the records carry their `f_max`) and the largest strain."""
     successes = [record for record in records if record["success"]]
     times = [record["time_to_completion"] for record in successes]
     failures = {cause: 0 for cause in FAILURE_CAUSES}
@@ -85,6 +100,17 @@ def summarize_cell(records: Sequence[dict]) -> dict:
         for record in records
         if record["max_normalized_force"] is not None
     ]
+    newtons = [
+        record["max_normalized_force"] * record["f_max"]
+        for record in records
+        if record["max_normalized_force"] is not None and record.get("f_max")
+    ]
+    strains = [
+        record["max_edge_strain"] for record in records if record.get("max_edge_strain") is not None
+    ]
+    force_median, force_p95 = _median_and_p95(forces)
+    newton_median, newton_p95 = _median_and_p95(newtons)
+    strain_median, strain_p95 = _median_and_p95(strains)
     low, high = wilson_interval(len(successes), len(records))
     return {
         "trials": len(records),
@@ -94,7 +120,12 @@ def summarize_cell(records: Sequence[dict]) -> dict:
         "time_to_completion_mean": statistics.fmean(times) if times else None,
         "time_to_completion_std": statistics.stdev(times) if len(times) > 1 else None,
         "failures": failures,
-        "max_normalized_force_median": statistics.median(forces) if forces else None,
+        "max_normalized_force_median": force_median,
+        "max_normalized_force_p95": force_p95,
+        "max_force_newtons_median": newton_median,
+        "max_force_newtons_p95": newton_p95,
+        "max_edge_strain_median": strain_median,
+        "max_edge_strain_p95": strain_p95,
         "frictions": sorted(
             {record["friction"] for record in records if record["friction"] is not None}
         ),
@@ -102,21 +133,38 @@ def summarize_cell(records: Sequence[dict]) -> dict:
     }
 
 
+def sweep_point(record: dict) -> tuple[str, object]:
+    """The swept field of a record and its value there (the friction unless another field
+    was swept)."""
+    if record.get("sweep_field"):
+        return record["sweep_field"], record["sweep_value"]
+    return FRICTION_FIELD, record["friction"]
+
+
+def _sort_key(value) -> tuple:
+    return (0, value, "") if isinstance(value, int | float) else (1, 0, str(value))
+
+
 def summarize(records: Iterable[dict], *, sweep: bool) -> list[dict]:
-    """One cell per task x controller (x friction for a sweep), in the records' order."""
+    """One cell per task x controller (x swept value for a sweep), in the records' order
+    (a sweep's by task, controller and value)."""
     groups: dict[tuple, list[dict]] = {}
     for record in records:
-        key = (record["task"], record["controller"]) + ((record["friction"],) if sweep else ())
+        key = (record["task"], record["controller"]) + (sweep_point(record) if sweep else ())
         groups.setdefault(key, []).append(record)
     cells = []
     for key, members in groups.items():
         cell = {"task": key[0], "controller": key[1]}
         if sweep:
-            cell["friction"] = key[2]
+            cell["sweep_field"], cell["sweep_value"] = key[2], key[3]
+            if key[2] == FRICTION_FIELD:
+                cell["friction"] = key[3]
         cell.update(summarize_cell(members))
         cells.append(cell)
     if sweep:
-        cells.sort(key=lambda cell: (cell["task"], cell["controller"], cell["friction"]))
+        cells.sort(
+            key=lambda cell: (cell["task"], cell["controller"], _sort_key(cell["sweep_value"]))
+        )
     return cells
 
 
@@ -135,8 +183,12 @@ def write_reports(
     if not records:
         raise ValueError("no trial records to report")
     cells = summarize(records, sweep=sweep)
+    fields = _unique(cell["sweep_field"] for cell in cells) if sweep else []
+    if len(fields) > 1:
+        raise ValueError(f"the records sweep several fields: {fields}")
+    field = fields[0] if fields else None
     summary = {
-        "mode": "friction_sweep" if sweep else "table1",
+        "mode": ("friction_sweep" if field == FRICTION_FIELD else "sweep") if sweep else "table1",
         "config": config,
         "trials": len(records),
         "run_wall_seconds": run_wall_seconds,
@@ -147,11 +199,12 @@ def write_reports(
     if sweep:
         plots = []
         for task in _unique(cell["task"] for cell in cells):
-            path = out_dir / f"friction_sweep_{task}.png"
-            plot_friction_sweep([cell for cell in cells if cell["task"] == task], path)
+            name = "friction_sweep" if field == FRICTION_FIELD else f"sweep_{field}"
+            path = out_dir / f"{name.replace('.', '_')}_{task}.png"
+            plot_sweep([cell for cell in cells if cell["task"] == task], path)
             plots.append(path.name)
         summary["plots"] = plots
-        table = friction_table_markdown(cells, config, plots)
+        table = sweep_table_markdown(cells, config, plots)
     else:
         summary["paper"] = [
             {"task": task, "controller": controller, "success_rate": sr, "time_to_completion": tc}
@@ -262,64 +315,116 @@ def table1_markdown(cells: Sequence[dict], config: dict) -> str:
         lines.append("| " + " | ".join(row) + " |")
     lines += [
         "",
-        "torn: a sensor's force passed F_max or the cloth over-stretched; timeout: not through "
-        "the last loop within the control time; unstable: the cloth simulation diverged; "
-        "error: the trial raised; hang: killed at the wall-clock limit.",
+        "torn: the cloth over-stretched (or, under the tear rule, a sensor's force passed "
+        "F_max); overforce: a sensor's force passed F_max where that ends a trial on its own; "
+        "stalled: not through the last loop within the control time, the hand within 1 cm of "
+        "where it was 2 s before the end; timeout: any other end of the control time; "
+        "unstable: the cloth simulation diverged; error: the trial raised; hang: killed at the "
+        "wall-clock limit.",
+        "",
+        "## Largest sensed force and strain per trial (median / 95th percentile)",
         "",
     ]
+    lines += _header(["Task"] + [_controller_name(c) for c in controllers])
+    for task in tasks:
+        row = [_task_name(task)]
+        for controller in controllers:
+            cell = by_key.get((task, controller))
+            row.append(_force_and_strain(cell) if cell else "-")
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "Force as a fraction of F_max (and in N where the trials record F_max).", ""]
     return "\n".join(lines)
 
 
-def friction_table_markdown(cells: Sequence[dict], config: dict, plots: Sequence[str]) -> str:
-    """SR [Wilson 95%] and failure counts against friction, one table per task."""
-    lines = ["# Friction sweep: success rate against cloth friction", ""]
+def _fraction(value: float | None, digits: int = 2) -> str:
+    return "N/A" if value is None else f"{value:.{digits}f}"
+
+
+def _force_and_strain(cell: dict) -> str:
+    text = (
+        f"force {_fraction(cell['max_normalized_force_median'])} / "
+        f"{_fraction(cell['max_normalized_force_p95'])} F_max"
+    )
+    if cell["max_force_newtons_median"] is not None:
+        text += (
+            f" ({_fraction(cell['max_force_newtons_median'])} / "
+            f"{_fraction(cell['max_force_newtons_p95'])} N)"
+        )
+    return (
+        f"{text}; strain {_fraction(cell['max_edge_strain_median'], 3)} / "
+        f"{_fraction(cell['max_edge_strain_p95'], 3)}"
+    )
+
+
+def _value_text(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def sweep_table_markdown(cells: Sequence[dict], config: dict, plots: Sequence[str]) -> str:
+    """SR [Wilson 95%], failure counts, force and strain against the swept value, one
+    table per task."""
+    field = cells[0]["sweep_field"]
+    title = "cloth friction" if field == FRICTION_FIELD else f"`{field}`"
+    lines = [f"# Sweep: success rate against {title}", ""]
     for task, plot in zip(_unique(cell["task"] for cell in cells), plots, strict=True):
         task_cells = [cell for cell in cells if cell["task"] == task]
         controllers = _unique(cell["controller"] for cell in task_cells)
-        by_key = {(cell["controller"], cell["friction"]): cell for cell in task_cells}
+        by_key = {(cell["controller"], repr(cell["sweep_value"])): cell for cell in task_cells}
         trials = sorted({cell["trials"] for cell in task_cells})
         lines += [
             f"## {_task_name(task)}",
             "",
             f"{'/'.join(map(str, trials))} trials per point; batch seed "
-            f"{config.get('seed', '?')}; SR [Wilson 95% interval, %].",
+            f"{config.get('seed', '?')}; SR [Wilson 95% interval, %]; force and strain: "
+            "median / 95th percentile of each trial's largest.",
             "",
-            f"![success rate against friction]({plot})",
+            f"![success rate against {field}]({plot})",
             "",
         ]
-        columns = ["Friction"]
+        columns = [field]
         for controller in controllers:
             name = _controller_name(controller)
-            columns += [f"{name} SR", f"{name} failures"]
+            columns += [f"{name} SR", f"{name} failures", f"{name} force, strain"]
         lines += _header(columns)
-        for friction in sorted({cell["friction"] for cell in task_cells}):
-            row = [f"{friction:g}"]
+        values = _unique(cell["sweep_value"] for cell in task_cells)
+        for value in sorted(values, key=_sort_key):
+            row = [_value_text(value)]
             for controller in controllers:
-                cell = by_key.get((controller, friction))
-                row += [_sr_with_interval(cell), _failure_counts(cell)] if cell else ["-", "-"]
+                cell = by_key.get((controller, repr(value)))
+                row += (
+                    [_sr_with_interval(cell), _failure_counts(cell), _force_and_strain(cell)]
+                    if cell
+                    else ["-", "-", "-"]
+                )
             lines.append("| " + " | ".join(row) + " |")
         lines.append("")
     return "\n".join(lines)
 
 
-def plot_friction_sweep(cells: Sequence[dict], path: Path) -> None:
-    """PNG of one task's sweep: SR against friction per controller (Wilson 95% bands) on
-    top; below, for each controller, the fraction of trials ending in each outcome."""
+def plot_sweep(cells: Sequence[dict], path: Path) -> None:
+    """PNG of one task's sweep: SR against the swept value per controller (Wilson 95%
+    bands) on top; below, for each controller, the fraction of trials ending in each
+    outcome. Values that are not all numbers are spaced evenly and labelled."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     controllers = _unique(cell["controller"] for cell in cells)
+    field = cells[0]["sweep_field"]
+    values = sorted(_unique(cell["sweep_value"] for cell in cells), key=_sort_key)
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    position = {repr(v): (v if numeric else index) for index, v in enumerate(values)}
+    label = "friction coefficient" if field == FRICTION_FIELD else field
     figure = plt.figure(figsize=(4.0 * max(len(controllers), 2), 7.0), layout="constrained")
     grid = figure.add_gridspec(2, len(controllers), height_ratios=[1.4, 1.0])
     top = figure.add_subplot(grid[0, :])
     for index, controller in enumerate(controllers):
         series = sorted(
             (cell for cell in cells if cell["controller"] == controller),
-            key=lambda cell: cell["friction"],
+            key=lambda cell: _sort_key(cell["sweep_value"]),
         )
-        friction = [cell["friction"] for cell in series]
+        friction = [position[repr(cell["sweep_value"])] for cell in series]
         colour, marker, line, size = _CONTROLLER_STYLES.get(controller, (f"C{index}", "o", "-", 6))
         top.plot(
             friction,
@@ -360,7 +465,9 @@ def plot_friction_sweep(cells: Sequence[dict], path: Path) -> None:
         )
         bottom.set_title(_controller_name(controller), fontsize=10)
         bottom.set_ylim(0, 100)
-        bottom.set_xlabel("friction coefficient")
+        bottom.set_xlabel(label)
+        if not numeric:
+            bottom.set_xticks(range(len(values)), [_value_text(v) for v in values])
         if index == 0:
             bottom.set_ylabel("outcome [% of trials]")
     shown = ["success"] + [
@@ -373,7 +480,7 @@ def plot_friction_sweep(cells: Sequence[dict], path: Path) -> None:
     figure.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=len(handles))
     trials = sorted({cell["trials"] for cell in cells})
     top.set_title(
-        f"{_task_name(cells[0]['task'])}: success rate against friction "
+        f"{_task_name(cells[0]['task'])}: success rate against {label} "
         f"({'/'.join(map(str, trials))} trials per point, shaded: Wilson 95%)"
     )
     top.set_ylabel("success rate [%]")

@@ -63,7 +63,8 @@ class TrialMonitor(LeafSystem):
     of control when None, toward the last loop), from the near to the far side within one
     mean loop radius of its centre (`loop_crossing`); a crossing further out is no
     success. At the end of control: `stalled` if the end effector stayed within
-    `stall_distance` [m] of its position `stall_window` [s] before the end, else
+    `stall_distance` [m] of its position `stall_window` [s] (at most the whole
+    control phase) before the end, else
     `timeout`. A torn step is not a success. `monitor` stops a Simulator once decided.
     """
 
@@ -97,11 +98,10 @@ class TrialMonitor(LeafSystem):
         self._control_duration = float(control_duration)
         self._strain_limit = float(strain_limit)
         self._force_limit = float(force_limit)
-        if not (0 < stall_window <= control_duration and stall_distance > 0):
-            raise ValueError(
-                "stall_window must be in (0, control_duration], stall_distance positive"
-            )
-        self._stall_window = float(stall_window)
+        if not (stall_window > 0 and stall_distance > 0):
+            raise ValueError("stall_window and stall_distance must be positive")
+        # A control phase shorter than the window is watched whole.
+        self._stall_window = min(float(stall_window), self._control_duration)
         self._stall_distance = float(stall_distance)
         self._time_step = float(time_step)
 

@@ -17,8 +17,10 @@ from diagrams.batch import (
     TrialJournal,
     make_specs,
     parse_frictions,
+    parse_sweep,
     run_batch,
     run_guarded,
+    spec_scenario_text,
     trial_seed,
 )
 from diagrams.evaluate import evaluate, main
@@ -226,6 +228,10 @@ def test_ray_backend_gives_the_local_records(tmp_path):
         (["--frictions", "0:1"], "bad frictions"),
         (["--trials", "0"], "number of trials"),
         (["--backend", "slurm"], "invalid choice"),
+        (["--sweep", "control.no_such_field=1,2"], "unknown to the schema"),
+        (["--sweep", "control.linear_speed=fast"], "control.linear_speed='fast'"),
+        (["--sweep", "linear_speed"], "bad sweep"),
+        (["--sweep", "cloth.friction=0.1", "--frictions", "0.2"], "not both"),
     ],
 )
 def test_cli_rejects_bad_arguments_with_a_message(argv, message, capsys):
@@ -245,3 +251,49 @@ def test_results_become_plain_json_records_or_errors():
     assert dut["failure"] == "error" and "JSON cannot store" in dut["error"]
     dut = run_guarded(lambda _: {"success": True}, spec)
     assert dut["failure"] == "error" and "returned no time_to_completion" in dut["error"]
+
+
+def test_sweeps_parse_lists_ranges_and_yaml_values():
+    assert parse_sweep("control.linear_speed=0.1, 0.2") == ("control.linear_speed", [0.1, 0.2])
+    assert parse_sweep("cloth.friction=0:1:3") == ("cloth.friction", [0.0, 0.5, 1.0])
+    assert parse_sweep("cloth.self_collision=true,false") == (
+        "cloth.self_collision",
+        [True, False],
+    )
+    for bad in ("friction", "=1,2", "a..b=1", "cloth.friction=", "cloth.friction=0:1"):
+        with pytest.raises(BatchError, match="bad sweep"):
+            parse_sweep(bad)
+
+
+def test_a_swept_field_is_its_own_trial_and_lands_in_the_scenario():
+    dut = make_specs(
+        ["jacket"],
+        ["haptic"],
+        2,
+        seed=0,
+        scenario_text="timing: {control: 3.0}\ncontrol: {lookahead: 0.2}",
+        sweep_field="control.linear_speed",
+        sweep_values=[0.1, 0.4],
+    )
+    assert len({spec.key for spec in dut}) == 4
+    assert len({spec.seed for spec in dut}) == 2, "every value meets the same draws"
+    from diagrams.scenarios import load_scenario
+
+    scenario = load_scenario("jacket", scenario_text=spec_scenario_text(dut[1]))
+    assert scenario.control.linear_speed == 0.4
+    assert scenario.control.lookahead == 0.2 and scenario.timing.control == 3.0
+    with pytest.raises(BatchError, match="frictions"):
+        make_specs(["tube"], ["haptic"], 1, 0, sweep_field="cloth.friction", sweep_values=[0.1])
+
+
+def test_a_sweep_resumes_and_reports(tmp_path):
+    specs = make_specs(
+        ["tube"], ["haptic"], 2, seed=0, sweep_field="timing.control", sweep_values=[5.0, 10.0]
+    )
+    first = evaluate(
+        specs[:2], tmp_path, sweep=True, config={}, trial_fn=fake_trial, progress=False
+    )
+    assert first["trials"] == 2
+    summary = evaluate(specs, tmp_path, sweep=True, config={}, trial_fn=fake_trial, progress=False)
+    assert summary["trials"] == 4 and len(journal_lines(tmp_path)) == 4
+    assert [cell["sweep_value"] for cell in summary["cells"]] == [5.0, 10.0]

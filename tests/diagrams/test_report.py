@@ -76,3 +76,50 @@ def test_friction_sweep_report_plots_and_tabulates(tmp_path):
     assert f"]({png.name})" in table
     for friction in frictions:
         assert f"\n| {friction:g} |" in table
+
+
+def test_cells_report_median_and_p95_of_force_and_strain():
+    records = fake_records(["tube"], ["haptic"], trials=20)
+    for index, record in enumerate(records):
+        record.update(max_normalized_force=index / 19, max_edge_strain=0.1 * index, f_max=2.0)
+    dut = summarize_cell(records)
+    assert dut["max_normalized_force_median"] == pytest.approx(0.5)
+    assert dut["max_normalized_force_p95"] == pytest.approx(0.95)
+    assert dut["max_force_newtons_p95"] == pytest.approx(1.9)
+    assert dut["max_edge_strain_median"] == pytest.approx(0.95)
+    assert dut["max_edge_strain_p95"] == pytest.approx(0.1 * 19 * 0.95)
+    assert dut["max_normalized_force_median"] <= dut["max_normalized_force_p95"]
+
+
+def test_stalled_is_its_own_failure_cause(tmp_path):
+    records = fake_records(["tube"], ["haptic"], trials=6)
+    for record, cause in zip(records, ["stalled", "stalled", "timeout", "torn"], strict=False):
+        record.update(success=False, time_to_completion=None, failure=cause)
+    dut = summarize_cell(records)
+    assert dut["failures"]["stalled"] == 2 and dut["failures"]["timeout"] == 1
+    write_reports(records, tmp_path, sweep=False, config={"seed": 0})
+    assert "2 stalled" in (tmp_path / TABLE_FILE).read_text()
+
+
+@pytest.mark.parametrize("values", [[0.1, 0.2, 0.4], ["cotton", "denim"]])
+def test_a_sweep_of_any_field_plots_and_tabulates_its_values(tmp_path, values):
+    specs = make_specs(
+        ["jacket"],
+        ["haptic", "linear"],
+        3,
+        seed=0,
+        sweep_field="control.linear_speed",
+        sweep_values=values,
+    )
+    records = [run_guarded(fake_trial, spec) for spec in specs]
+    summary = write_reports(records, tmp_path, sweep=True, config={"seed": 0})
+    assert summary["mode"] == "sweep" and len(summary["cells"]) == 2 * len(values)
+    assert {cell["sweep_value"] for cell in summary["cells"]} == set(values)
+    assert all(cell["trials"] == 3 for cell in summary["cells"])
+    png = tmp_path / summary["plots"][0]
+    assert png.name == "sweep_control_linear_speed_jacket.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = (tmp_path / TABLE_FILE).read_text()
+    assert "`control.linear_speed`" in table
+    for value in values:
+        assert f"\n| {value} |" in table

@@ -178,4 +178,4 @@ def test_bad_loops_are_rejected():
     with pytest.raises(ValueError, match="at least 3"):
         TrialMonitor(10, 1, np.arange(2))
     with pytest.raises(ValueError, match="stall_window"):
-        TrialMonitor(10, 1, np.arange(3), control_duration=1.0, stall_window=2.0)
+        TrialMonitor(10, 1, np.arange(3), stall_window=0.0)
