@@ -240,11 +240,10 @@ def parse_frictions(text: str) -> list[float]:
     return [round(value, 6) for value in values]
 
 
-def run_dressing_trial(spec: TrialSpec) -> dict:
-    """The real dressing trial of `spec` (the default trial function of a batch)."""
+def spec_scenario(spec: TrialSpec):
+    """The scenario of `spec`: its task, controller, seed, override and friction."""
     # Imported here so that worker processes have set their thread limits first.
     from diagrams.scenarios import load_scenario
-    from diagrams.trial import run_trial
 
     scenario = load_scenario(
         spec.task,
@@ -254,6 +253,14 @@ def run_dressing_trial(spec: TrialSpec) -> dict:
     )
     if spec.friction is not None:
         scenario.cloth.friction = spec.friction
+    return scenario
+
+
+def run_dressing_trial(spec: TrialSpec) -> dict:
+    """The real dressing trial of `spec` (the default trial function of a batch)."""
+    from diagrams.trial import run_trial
+
+    scenario = spec_scenario(spec)
     result = run_trial(scenario).to_dict()
     if spec.friction is not None and result["friction"] != spec.friction:
         raise BatchError(

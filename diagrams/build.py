@@ -12,7 +12,13 @@ import json
 import sys
 from pathlib import Path
 
-from diagrams.scenarios import CONTROLLERS, ScenarioError, known_tasks, load_scenario
+from diagrams.scenarios import (
+    CONTROLLERS,
+    ScenarioError,
+    known_tasks,
+    load_scenario,
+    use_garment_description,
+)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -51,9 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as error:
         parser.error(str(error))
     if args.garment is not None:
-        scenario.garment.description = str(args.garment.resolve())
-        scenario.garment.route = []
-        scenario.garment.pinned = []
+        use_garment_description(scenario, args.garment)
 
     try:
         return _run(args, scenario)
@@ -90,7 +94,8 @@ def _run(args, scenario) -> int:
         outcome = "success" if result.success else f"failure: {result.failure}"
         print(
             f"{scenario.task} / {scenario.controller} / seed {scenario.seed}: {outcome}"
-            f" (max normalized force {result.max_normalized_force:.2f},"
+            f" (max sensed force {result.max_normalized_force:.2f} F_max, F_max"
+            f" {result.f_max:.3f} N from {result.f_max_source},"
             f" {result.sim_seconds:.2f} s simulated in {result.wall_seconds:.1f} s)"
         )
         if result.message:

@@ -1,98 +1,374 @@
-"""F_max of a task's garment, measured in the simulator: `python diagrams/calibrate.py --task X`.
+"""F_max of a garment from the probe test, cached: `python diagrams/calibrate.py --task T`.
 
-The paper (section III-B) defines F_max as "the maximum contact force that can be exerted
-on the cloth without tearing it" and lets it be measured empirically from the cloth
-simulator. Tearing is geometric here (an edge stretched beyond the scenario's
-`strain_limit`), so F_max is measured as the largest force the garment was seen to bear
-without tearing, in the task itself, under a load that ramps up until the garment tears:
+    python diagrams/calibrate.py --task T [--garment FILE.yaml] [--scenario_text YAML] --json
 
-1. Trials of the task (seeds 0..n-1) run with the haptics-blind `linear` controller
-   (Baseline 1), which drives the limb along the guide path whatever the cloth does, at
-   1, 2, 4 and 8 times the scenario's `control.linear_speed` (the PBD contact force grows
-   with the speed at which the limb displaces particles; a seed's ramp stops at the first
-   speed that tears the garment), with force tearing switched off (F_max set to a huge
-   value, so only the strain limit can end a trial early).
-2. Each trial gives the largest binned sensor force [N] during control (Eq. 2 before the
-   division by F_max), up to the step at which the garment tore if it did.
-3. F_max is the largest of these: every force up to it was borne by the intact garment
-   (or at the very step it tore).
+prints one line `{"task", "garment", "f_max", "f_max_spread", "sites", "limit", ...}`:
+`f_max` [N] the garment's F_max from `diagrams.probe` (no controller takes part),
+`f_max_spread` [N] the lowest and highest site value, `sites` every site's value, limit
+and where it was reached, `limit` the limit that decided (`strain`, `punch_through` or
+`depth`, see `diagrams.probe`), `cache_key` and `source` (`computed`, `cache` or
+`shipped`).
+
+What is probed: the scenario's garment posed as the scenario poses it (translation and
+rotation; the tube task's random orientation is left out, so the garment hangs in its
+canonical orientation), pinned at the scenario's pins, with the route loops of the
+scenario, the trial's cloth parameters (the garment's material applied, as in a trial),
+the scenario's limit strain (`strain_limit`), and a probe of the radius of the limb's
+leading sensor (the end effector's capsule, e.g. the 3 cm hand of the arm).
+
+The scenario's `f_max` field: 0 (the default) means "the garment's own F_max from the
+probe test"; a positive number is an explicit override, used as it is and recorded as
+such (`f_max_source: "override"`). So a garment never inherits another garment's F_max.
+
+Cache: the result is deterministic, so it is computed once and kept, keyed by a hash of
+everything it depends on (mesh, pins, route loops, cloth parameters, probe radius, limit
+strain, the probe protocol's constants and the code of the cloth step and the probe,
+comments and docstrings left out), one JSON file per key under the user's cache folder
+(`$XDG_CACHE_HOME/clothnav/f_max`, default `~/.cache/clothnav/f_max`). A file that does
+not parse or does not hold a valid record for its key is rebuilt with a warning, never
+trusted. The repository also ships the records of its tasks (`results/f_max/*.json`),
+used when their key matches (a fresh clone needs no probe run for the shipped tasks).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import hashlib
+import io
 import json
+import math
+import os
+import subprocess
 import sys
-from dataclasses import asdict, dataclass, field
+import tempfile
+import tokenize
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
 
-from diagrams.scenarios import ScenarioError, known_tasks, load_scenario
-from diagrams.trial import run_trial
+import numpy as np
 
-# F_max [N] of the calibration trials: large enough that no force counts as a tear.
-NO_FORCE_LIMIT = 1e9
-# Multiples of the scenario's linear speed at which the garment is loaded.
-SPEED_FACTORS = (1.0, 2.0, 4.0, 8.0)
+from diagrams import probe
+from diagrams.scenarios import (
+    Scenario,
+    ScenarioError,
+    known_tasks,
+    load_scenario,
+    use_garment_description,
+)
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHIPPED_DIR = REPO_ROOT / "results" / "f_max"
+# Whatever the probe's force depends on besides its inputs: the cloth step and the probe
+# itself (the visualizer and the numpy reference are not used; binning one sensor is a sum).
+CODE_FILES = ("systems/cloth*.py", "diagrams/probe.py")
+CODE_EXCLUDED = ("systems/cloth_visualizer.py", "systems/cloth_reference.py")
+PROTOCOL = {
+    "speed": probe.PROBE_SPEED,
+    "approach_gap": probe.APPROACH_GAP,
+    "max_depth": probe.MAX_DEPTH,
+    "body_sites": probe.BODY_SITES,
+    "settle_time": probe.SETTLE_TIME,
+    "punch_through_fraction": probe.PUNCH_THROUGH_FRACTION,
+}
+RECORD_FIELDS = ("task", "garment", "f_max", "f_max_spread", "limit", "sites", "cache_key")
 
 
 @dataclass
-class Calibration:
-    """`f_max` [N]; by `"<speed factor>x/<seed>"`, the largest sensor force [N]
-    (`peak_forces`) and how the trial ended (`outcomes`: `success` or the failure)."""
+class ProbeSetup:
+    """Everything the probe test of a scenario's garment takes (see the module docstring):
+    vertices (N, 3) [m] posed, faces (F, 3), pinned (P,), loops name -> ring, route (loop
+    names), the trial's `ClothParams`, radius [m] of the probe, limit_strain [-]."""
 
     task: str
-    f_max: float
-    peak_forces: dict[str, float] = field(default_factory=dict)
-    outcomes: dict[str, str] = field(default_factory=dict)
+    garment: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    pinned: np.ndarray
+    loops: dict[str, np.ndarray]
+    route: list[str]
+    params: object
+    radius: float
+    limit_strain: float
 
 
-def calibrate(
-    task: str,
-    seeds: list[int],
-    scenario_text: str = "",
-    speed_factors: tuple[float, ...] = SPEED_FACTORS,
-) -> Calibration:
-    """Run the procedure of the module docstring for `task` over `seeds`."""
-    peaks, outcomes = {}, {}
-    for seed in seeds:
-        for factor in speed_factors:
-            scenario = load_scenario(
-                task, controller="linear", seed=seed, scenario_text=scenario_text
-            )
-            scenario.f_max = NO_FORCE_LIMIT
-            scenario.control.linear_speed *= factor
-            result = run_trial(scenario)
-            if result.failure == "error":
-                raise RuntimeError(f"{task} seed {seed}: {result.message}")
-            key = f"{factor:g}x/{seed}"
-            peaks[key] = result.max_normalized_force * NO_FORCE_LIMIT
-            outcomes[key] = "success" if result.success else result.failure
-            if result.failure == "torn":
-                break
-    return Calibration(task, max(peaks.values()), peaks, outcomes)
+@dataclass
+class FMax:
+    """The F_max [N] a trial uses and where it comes from: `source` is `override` (the
+    scenario's explicit `f_max`) or `probe:<cache key>`; `record` the probe's record."""
+
+    value: float
+    source: str
+    record: dict | None = None
+
+
+def leading_sensor_radius(scenario: Scenario) -> float:
+    """Radius [m] of the capsule that carries the limb's leading sensor (sensor 0)."""
+    from pydrake.geometry import SceneGraph
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from systems.manipulator import add_manipulator, place_sensors
+
+    scene_graph = SceneGraph()
+    plant = MultibodyPlant(time_step=0.0)
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    limb = scenario.limb
+    try:
+        add_manipulator(plant, limb.model)
+        plant.Finalize()
+        sensors = place_sensors(plant, scene_graph, limb.sensor_spacing, limb.leading_body or None)
+    except ValueError as error:
+        raise ScenarioError(str(error)) from None
+    return float(sensors[0].radius)
+
+
+def probe_setup(scenario: Scenario) -> ProbeSetup:
+    """The probe test's inputs for `scenario` (see the module docstring)."""
+    from diagrams.dressing import garment_cloth_params, make_garment
+
+    garment_config = dataclasses.replace(scenario.garment, random_orientation=False)
+    garment, _ = make_garment(garment_config, np.random.default_rng(0))
+    return ProbeSetup(
+        task=scenario.task,
+        garment=garment.name,
+        vertices=garment.vertices,
+        faces=garment.faces,
+        pinned=garment.pinned_indices(),
+        loops=garment.loops,
+        route=list(garment.route),
+        params=garment_cloth_params(scenario, garment),
+        radius=leading_sensor_radius(scenario),
+        limit_strain=float(scenario.strain_limit),
+    )
+
+
+def code_fingerprint() -> str:
+    """SHA-256 of the tokens of the code the probe's force depends on (`CODE_FILES`),
+    comments, blank lines and docstrings left out, so that rewording them keeps a key."""
+    digest = hashlib.sha256()
+    paths = sorted(
+        {path for pattern in CODE_FILES for path in REPO_ROOT.glob(pattern)}
+        - {REPO_ROOT / name for name in CODE_EXCLUDED}
+    )
+    skipped = {tokenize.COMMENT, tokenize.NL, tokenize.ENCODING}
+    for path in paths:
+        digest.update(path.relative_to(REPO_ROOT).as_posix().encode())
+        previous = tokenize.NEWLINE
+        for token in tokenize.tokenize(io.BytesIO(path.read_bytes()).readline):
+            if token.type in skipped:
+                continue
+            statement_start = previous in (tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT)
+            previous = token.type
+            if token.type == tokenize.STRING and statement_start:
+                continue  # a docstring (or a bare string statement, which does nothing)
+            digest.update(token.string.encode() + b"\0")
+    return digest.hexdigest()
+
+
+def cache_key(setup: ProbeSetup) -> str:
+    """24 hex digits of a SHA-256 over every input of the probe test and its code."""
+    digest = hashlib.sha256()
+    # Rounded to a nanometre so that last-bit differences of a generator do not matter.
+    digest.update(np.round(setup.vertices, 9).astype(np.float64).tobytes())
+    digest.update(np.asarray(setup.faces, dtype=np.int64).tobytes())
+    digest.update(np.asarray(setup.pinned, dtype=np.int64).tobytes())
+    inputs = {
+        "loops": {name: np.asarray(ring).tolist() for name, ring in sorted(setup.loops.items())},
+        "route": setup.route,
+        "params": dataclasses.asdict(setup.params),
+        "radius": setup.radius,
+        "limit_strain": setup.limit_strain,
+        "protocol": PROTOCOL,
+        "code": code_fingerprint(),
+    }
+    digest.update(json.dumps(inputs, sort_keys=True).encode())
+    return digest.hexdigest()[:24]
+
+
+def cache_dir() -> Path:
+    """`$XDG_CACHE_HOME/clothnav/f_max`, or `~/.cache/clothnav/f_max`."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "clothnav" / "f_max"
+
+
+def valid_record(record, key: str) -> bool:
+    """Whether `record` is a complete probe record of `key` with a usable F_max."""
+    if not isinstance(record, dict) or any(name not in record for name in RECORD_FIELDS):
+        return False
+    f_max, spread = record["f_max"], record["f_max_spread"]
+    return (
+        record["cache_key"] == key
+        and isinstance(f_max, float | int)
+        and math.isfinite(f_max)
+        and f_max > 0
+        and isinstance(spread, list)
+        and len(spread) == 2
+        and record["limit"] in probe.LIMITS
+        and isinstance(record["sites"], list)
+    )
+
+
+def read_record(path: Path, key: str) -> dict | None:
+    """The record in `path` if it is a valid record of `key`; None if there is no file;
+    None with a warning if the file is corrupt (it is then rebuilt by the caller)."""
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        warnings.warn(f"F_max cache file {path} is corrupt ({error}); rebuilding it", stacklevel=2)
+        return None
+    if not valid_record(record, key):
+        warnings.warn(
+            f"F_max cache file {path} does not hold a valid record of key {key}; rebuilding it",
+            stacklevel=2,
+        )
+        return None
+    return record
+
+
+def shipped_record(key: str) -> dict | None:
+    """A record shipped in `results/f_max/` with this key, if any."""
+    if not SHIPPED_DIR.is_dir():
+        return None
+    for path in sorted(SHIPPED_DIR.glob("*.json")):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            continue
+        if isinstance(record, dict) and record.get("cache_key") == key:
+            return record if valid_record(record, key) else None
+    return None
+
+
+def write_record(path: Path, record: dict) -> None:
+    """Write atomically (a parallel batch may write the same key at once)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(handle, "w") as f:
+        json.dump(record, f)
+    os.replace(temporary, path)
+
+
+def physics_commit() -> str:
+    """The git commit of the checkout (with `+dirty` for uncommitted changes), or ""."""
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "rev-parse", "--short=12", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "status", "--porcelain", "--", *CODE_FILES],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+    return commit + ("+dirty" if dirty else "")
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def probe_record(scenario: Scenario, *, use_cache: bool = True, progress=_stderr) -> dict:
+    """The probe record of the scenario's garment: from the cache, from the shipped
+    records, or computed (then written to the cache) with a progress message per site.
+    The record has the fields of the module docstring; `source` says where it came from.
+    Raises ScenarioError where the probe test cannot run (e.g. the cloth blows up)."""
+    setup = probe_setup(scenario)
+    key = cache_key(setup)
+    path = cache_dir() / f"{key}.json"
+    if use_cache:
+        record = read_record(path, key)
+        if record is not None:
+            return {**record, "source": "cache"}
+        record = shipped_record(key)
+        if record is not None:
+            return {**record, "source": "shipped"}
+    if progress is not None:
+        progress(
+            f"F_max of garment {setup.garment!r} (task {setup.task}) not cached: running the "
+            f"probe test (key {key}, cache {path.parent})"
+        )
+    try:
+        result = probe.probe_garment(
+            setup.vertices,
+            setup.faces,
+            setup.pinned,
+            setup.params,
+            setup.loops,
+            setup.route,
+            setup.radius,
+            setup.limit_strain,
+            progress=None if progress is None else (lambda text: progress(f"  {text}")),
+        )
+    except (RuntimeError, ValueError) as error:
+        raise ScenarioError(
+            f"the probe test cannot measure F_max of garment {setup.garment!r}: {error}; "
+            "give `f_max` [N] explicitly to run without it"
+        ) from None
+    record = {
+        "task": setup.task,
+        "garment": setup.garment,
+        **result.summary(),
+        "cache_key": key,
+        "probe_radius": setup.radius,
+        "limit_strain": setup.limit_strain,
+        "substeps": setup.params.substeps,
+        "protocol": PROTOCOL,
+        "physics_commit": physics_commit(),
+    }
+    write_record(path, record)
+    return {**record, "source": "computed"}
+
+
+def garment_f_max(scenario: Scenario, *, progress=_stderr) -> FMax:
+    """The F_max a trial of `scenario` uses: its explicit `f_max` if positive, else its
+    garment's probe F_max (computed on first use, see `probe_record`)."""
+    if scenario.f_max > 0:
+        return FMax(float(scenario.f_max), "override")
+    record = probe_record(scenario, progress=progress)
+    return FMax(float(record["f_max"]), f"probe:{record['cache_key']}", record)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", required=True, help=f"one of: {', '.join(known_tasks())}")
-    parser.add_argument("--seeds", type=int, default=5, help="calibration trials (seeds 0..n-1)")
+    parser.add_argument(
+        "--garment",
+        type=Path,
+        default=None,
+        metavar="FILE.yaml",
+        help="garment description replacing the task's garment, route and pins",
+    )
     parser.add_argument("--scenario_text", default="", help="YAML overriding scenario fields")
+    parser.add_argument("--no-cache", action="store_true", help="recompute (and re-cache)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON line")
     args = parser.parse_args(argv)
     if args.task not in known_tasks():
         parser.error(f"unknown task {args.task!r}; known tasks: {', '.join(known_tasks())}")
-    if args.seeds < 1:
-        parser.error("--seeds must be at least 1")
+    if args.garment is not None and not args.garment.is_file():
+        parser.error(f"garment description not found: {args.garment}")
     try:
-        result = calibrate(args.task, list(range(args.seeds)), args.scenario_text)
+        scenario = load_scenario(args.task, scenario_text=args.scenario_text)
+        if args.garment is not None:
+            use_garment_description(scenario, args.garment)
+        record = probe_record(scenario, use_cache=not args.no_cache)
     except ScenarioError as error:
         parser.error(str(error))
     if args.json:
-        print(json.dumps(asdict(result)))
+        print(json.dumps(record))
     else:
-        torn = sum(outcome == "torn" for outcome in result.outcomes.values())
+        low, high = record["f_max_spread"]
         print(
-            f"{args.task}: F_max = {result.f_max:.3f} N ({torn} of {len(result.outcomes)} "
-            "calibration trials tore)"
+            f"{record['task']} / {record['garment']}: F_max = {record['f_max']:.3f} N "
+            f"(sites {low:.3f}-{high:.3f} N, {len(record['sites'])} sites, limit "
+            f"{record['limit']}; {record['source']}, key {record['cache_key']})"
         )
     return 0
 

@@ -3,19 +3,23 @@
     HapticIK --joint_positions--> ManipulatorGeometry --capsules--> ClothSimulator
         ^                              |  sensor_positions              | vertex_positions,
         |                              v                                v contact_forces
-        +--sensor_velocities-- controller <--haptic_forces-- ContactForceBinner
-                                   ^
+        +--sensor_velocities-- controller <--sensed_forces-- HapticSensorModel
+                                   ^                                    ^ haptic_forces
+                                   |                           ContactForceBinner
                                    +--leading_target-- GuidePath <-- cloth, sensors
-    TrialMonitor watches sensors, forces, cloth strain and status; the limb is drawn
-    through MultibodyPositionToGeometryPose -> SceneGraph (-> MeshcatVisualizer and the
-    ClothVisualizer when a Meshcat is given).
+    TrialMonitor watches sensors, raw and sensed forces, cloth strain and status; the
+    limb is drawn through MultibodyPositionToGeometryPose -> SceneGraph (->
+    MeshcatVisualizer and the ClothVisualizer when a Meshcat is given).
 
 `MakeDressingDiagram(scenario, meshcat=None, velocity_input=None)` returns the diagram and
 a `DressingHandles`. The diagram exports the output ports listed below and, with
 `velocity_input`, one input port that replaces the controller's velocity of the leading
 sensor (`"leading"`) or of every sensor (`"sensors"`) by an external one, e.g. a gymnasium
 agent's action. Every random number comes from `np.random.default_rng(scenario.seed)`,
-drawn in a fixed order (garment orientation, then joints in the plant's position order).
+drawn in a fixed order (garment orientation, then joints in the plant's position order),
+except the sensor noise, drawn on a stream of its own from the same seed
+(`sensor_noise_seed`). F_max is the scenario's explicit `f_max`, or (0) the garment's own
+from the probe test (`diagrams.calibrate.garment_f_max`, computed on first use, cached).
 """
 
 from __future__ import annotations
@@ -33,12 +37,13 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
+from diagrams.calibrate import garment_f_max
 from diagrams.scenarios import GarmentConfig, LimbConfig, Scenario, ScenarioError
 from models.garments import GENERATORS, Garment, GarmentError, load_garment_description
 from models.policy import SpherePolicy, policy_directory
 from systems.cloth import ClothParams, ClothSimulator
 from systems.cloth_visualizer import ClothVisualizer
-from systems.force_binner import ContactForceBinner
+from systems.force_binner import ContactForceBinner, HapticSensorModel
 from systems.guide_path import GuidePath
 from systems.haptic_ik import HapticIK
 from systems.haptic_policy import HapticSpherePolicy, LinearController
@@ -46,10 +51,13 @@ from systems.manipulator import HapticSensor, ManipulatorGeometry, add_manipulat
 from systems.trial_monitor import TrialMonitor
 
 POLICIES = {"haptic": "haptic_sphere", "penalty": "force_penalty"}
+# Names the random stream of the sensor noise (any fixed number apart from the seed).
+SENSOR_NOISE_STREAM = 0x5E45
 
 # Output ports of the dressing Diagram (shapes flattened row-major; S sensors, N vertices):
 # joint_positions (nq) [m, rad]; sensor_positions (3S) [m], row 0 leading;
-# haptic_forces (3S) [-], force on each sensor / F_max; leading_target (3) [m];
+# haptic_forces (3S) [-], force on each sensor / F_max; sensed_forces (3S) [-], what the
+# sensors report of it (`HapticSensorModel`, read by the policy); leading_target (3) [m];
 # guide_curve (3M) [m]; vertex_positions (3N) [m]; max_edge_strain (1) [-];
 # cloth_status (1) (0 ok); trial_outcome (AbstractValue of `TrialOutcome`);
 # sensor_velocities (3S) [m/s], the velocities the IK is given (not with the
@@ -178,6 +186,12 @@ def _limb_base_pose(scenario: Scenario, garment: Garment) -> tuple[RigidTransfor
     return RigidTransform(rotation, start), np.array([start, end])
 
 
+def sensor_noise_seed(seed: int) -> int:
+    """The seed of the haptic sensors' noise: derived from the scenario's seed on a stream
+    of its own, so that noise on or off leaves every other draw of the trial as it is."""
+    return int(np.random.SeedSequence([seed, SENSOR_NOISE_STREAM]).generate_state(1)[0])
+
+
 def garment_cloth_params(scenario: Scenario, garment: Garment) -> ClothParams:
     """The scenario's cloth parameters with the garment's material on top, validated."""
     cloth_params = dataclasses.replace(scenario.cloth)
@@ -253,13 +267,27 @@ def _add_cloth(
 
 def _add_sensing(
     builder: DiagramBuilder, scenario: Scenario, cloth: ClothSimulator, limb: _Limb
-) -> OutputPort:
+) -> tuple[OutputPort, OutputPort]:
     """The haptic sensors' forces: the cloth's contact forces binned to the nearest sensor,
-    divided by F_max. Returns the `haptic_forces` port (3S) [-]."""
+    divided by F_max, then what the sensors report of them. Returns the `haptic_forces`
+    and `sensed_forces` ports (3S) [-]."""
+    # 0: the garment's own F_max from the probe test (computed on first use, cached).
+    f_max = scenario.f_max if scenario.f_max > 0 else garment_f_max(scenario).value
+    num_sensors = len(limb.sensors)
     binner = builder.AddNamedSystem(
         "force_binner",
         ContactForceBinner(
-            cloth.get_vertex_positions_output_port().size() // 3, len(limb.sensors), scenario.f_max
+            cloth.get_vertex_positions_output_port().size() // 3, num_sensors, f_max
+        ),
+    )
+    sensor = builder.AddNamedSystem(
+        "haptic_sensor",
+        HapticSensorModel(
+            num_sensors,
+            scenario.control.time_step,
+            scenario.sensor.time_constant,
+            scenario.sensor.noise,
+            seed=sensor_noise_seed(scenario.seed),
         ),
     )
     builder.Connect(
@@ -269,7 +297,8 @@ def _add_sensing(
     builder.Connect(
         limb.geometry.get_sensor_positions_output_port(), binner.get_sensor_positions_input_port()
     )
-    return binner.get_haptic_forces_output_port()
+    builder.Connect(binner.get_haptic_forces_output_port(), sensor.get_haptic_forces_input_port())
+    return binner.get_haptic_forces_output_port(), sensor.get_sensed_forces_output_port()
 
 
 def _add_control(
@@ -278,7 +307,7 @@ def _add_control(
     garment: Garment,
     cloth: ClothSimulator,
     limb: _Limb,
-    haptic_forces: OutputPort,
+    sensed_forces: OutputPort,
     velocity_input: str | None,
 ) -> tuple[GuidePath, OutputPort | None]:
     """The guide path, the scenario's controller (or the exported velocity input) and the
@@ -333,7 +362,7 @@ def _add_control(
         guide.get_leading_target_output_port(), controller.get_leading_target_input_port()
     )
     if isinstance(controller, HapticSpherePolicy):
-        builder.Connect(haptic_forces, controller.get_haptic_forces_input_port())
+        builder.Connect(sensed_forces, controller.get_haptic_forces_input_port())
     velocities = controller.get_sensor_velocities_output_port()
     if velocity_input == "leading":
         # The trailing rows of the controller's output, after an external leading row.
@@ -368,8 +397,10 @@ def _add_monitoring(
     cloth: ClothSimulator,
     limb: _Limb,
     haptic_forces: OutputPort,
+    sensed_forces: OutputPort,
 ) -> TrialMonitor:
-    """The TrialMonitor that decides success, tearing, instability and timeout."""
+    """The TrialMonitor that decides success, tearing, over-force, instability and
+    timeout."""
     route_loops = [garment.loops[name] for name in garment.route]
     timing = scenario.timing
     monitor = builder.AddNamedSystem(
@@ -380,9 +411,12 @@ def _add_monitoring(
             route_loops[-1],
             route_loops[-2] if len(route_loops) > 1 else None,
             control_start_time=timing.settle + timing.interpolation,
+            edges=np.column_stack([cloth.topology.stretch_i, cloth.topology.stretch_j]),
+            rest_lengths=cloth.topology.stretch_rest,
             control_duration=timing.control,
             strain_limit=scenario.strain_limit,
             force_limit=1.0,
+            overforce_ends_trial=scenario.overforce_ends_trial,
             time_step=scenario.control.time_step,
         ),
     )
@@ -391,6 +425,7 @@ def _add_monitoring(
         limb.geometry.get_sensor_positions_output_port(), monitor.get_sensor_positions_input_port()
     )
     connect(haptic_forces, monitor.get_haptic_forces_input_port())
+    connect(sensed_forces, monitor.get_sensed_forces_input_port())
     connect(cloth.get_vertex_positions_output_port(), monitor.get_vertex_positions_input_port())
     connect(cloth.get_max_edge_strain_output_port(), monitor.get_max_edge_strain_input_port())
     connect(cloth.get_cloth_status_output_port(), monitor.get_cloth_status_input_port())
@@ -476,11 +511,11 @@ def MakeDressingDiagram(
     limb = _add_limb(builder, scenario, garment, rng)
     drawn.update(limb.drawn)
     cloth = _add_cloth(builder, garment, cloth_params, limb)
-    haptic_forces = _add_sensing(builder, scenario, cloth, limb)
+    haptic_forces, sensed_forces = _add_sensing(builder, scenario, cloth, limb)
     guide, velocities = _add_control(
-        builder, scenario, garment, cloth, limb, haptic_forces, velocity_input
+        builder, scenario, garment, cloth, limb, sensed_forces, velocity_input
     )
-    monitor = _add_monitoring(builder, scenario, garment, cloth, limb, haptic_forces)
+    monitor = _add_monitoring(builder, scenario, garment, cloth, limb, haptic_forces, sensed_forces)
     _add_limb_drawing(builder, limb)
     meshcat_visualizer = cloth_visualizer = None
     if meshcat is not None:
@@ -494,6 +529,7 @@ def MakeDressingDiagram(
         ).get_joint_positions_output_port(),
         "sensor_positions": limb.geometry.get_sensor_positions_output_port(),
         "haptic_forces": haptic_forces,
+        "sensed_forces": sensed_forces,
         "leading_target": guide.get_leading_target_output_port(),
         "guide_curve": guide.get_guide_curve_output_port(),
         "vertex_positions": cloth.get_vertex_positions_output_port(),

@@ -13,6 +13,8 @@ any scenario field, named by its dotted path in `diagrams/scenarios.py` (e.g.
 same drawn initial conditions) meet every value. `--friction-sweep` is
 `--sweep cloth.friction=0:1:26` on the tube task.
 
+Every trial uses its garment's own F_max from the probe test (`diagrams/calibrate.py`),
+found in the cache or computed once per garment setup before the trials start.
 Each finished trial is appended to `OUT/trials.jsonl` at once; rerunning the same
 command skips the trials already there and rewrites the reports from all of them.
 At the end: `OUT/summary.json`, `OUT/table.md` and, for a sweep, one PNG per task.
@@ -40,6 +42,8 @@ from diagrams.batch import (
     parse_sweep,
     run_batch,
     run_dressing_trial,
+    spec_scenario,
+    spec_scenario_text,
     sweep_override,
 )
 from diagrams.report import write_reports
@@ -69,6 +73,8 @@ def evaluate(
     """Run the batch (see `diagrams.batch.run_batch`) and write its reports (see
     `diagrams.report.write_reports`); the summary."""
     start = time.perf_counter()
+    if trial_fn is run_dressing_trial:
+        prepare_f_max(specs)
     records = run_batch(
         specs,
         out_dir,
@@ -86,6 +92,20 @@ def evaluate(
         config=config,
         run_wall_seconds=time.perf_counter() - start,
     )
+
+
+def prepare_f_max(specs: Sequence[TrialSpec]) -> None:
+    """Find or compute (with a progress message) the F_max of every distinct garment setup
+    of the batch before the trials start, so that parallel workers read it from the cache
+    instead of each running the same probe test (`diagrams.calibrate`)."""
+    from diagrams.calibrate import garment_f_max
+
+    seen = set()
+    for spec in specs:
+        setup = (spec.task, spec.friction, spec_scenario_text(spec))
+        if setup not in seen:
+            seen.add(setup)
+            garment_f_max(spec_scenario(spec))
 
 
 def _names(text: str) -> list[str]:
@@ -210,7 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             address=args.address,
             trial_timeout=args.trial_timeout,
         )
-    except BatchError as error:
+    except (BatchError, ScenarioError) as error:
         parser.error(str(error))
     if args.json:
         print(json.dumps(summary))

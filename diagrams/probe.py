@@ -14,14 +14,19 @@ Protocol (fixed before any garment was measured; the same for every garment):
    - each route loop that has a free (unpinned) vertex: the free rim vertex lowest in z,
      pressed from the loop's centroid outward, along (vertex - centroid) (the load of a
      limb that catches an opening's rim and drags it, which tensions the cloth between
-     the rim and the pins); a loop that is pinned all round holds no cloth to press;
+     the rim and the pins); a loop that is pinned all round holds no cloth to press, and
+     one whose settled opening is too small for the probe to start in it clear of the
+     cloth (step 3) is left out and reported;
    - `body_sites` (3) body points: the free vertices that lie neither on a loop nor within
      two probe radii of a pinned or loop vertex, sorted by settled height (then index),
      taken at quantiles 1/4, 1/2, 3/4; each pressed from inside the garment outward, along
      its settled vertex normal oriented away from the garment's centroid (a limb inside a
-     garment presses its cloth outward).
+     garment presses its cloth outward). Where the garment hangs too flat for the probe
+     to start inside it clear of the cloth, that point is pressed from outside inward;
+     where neither side is clear, the next vertex in the height order is taken.
 3. At each site, from the settled state, the probe starts `APPROACH_GAP` (1 cm) short of
-   contact (its surface that far from the vertex, counting the cloth thickness) and moves
+   contact (its surface that far from the vertex, counting the cloth thickness; no
+   particle within its radius plus the cloth thickness, i.e. out of the cloth) and moves
    along the site's direction at `PROBE_SPEED` (0.05 m/s: 0.5 mm per 10 ms step, a tenth
    of the 5 mm cloth thickness, so the push is quasi-static) for up to `MAX_DEPTH` past
    contact. Each step records the displacement [m] (probe travel past the point at which
@@ -139,12 +144,14 @@ class ProbeCurve:
 @dataclass
 class ProbeResult:
     """F_max [N] of a garment (lower median over sites), its spread [lowest, highest] [N],
-    the deciding `limit` (that of the median site), and every site's curve."""
+    the deciding `limit` (that of the median site), every site's curve, and the route
+    loops `skipped` because the probe does not fit inside them."""
 
     f_max: float
     f_max_spread: list[float]
     limit: str
     curves: list[ProbeCurve]
+    skipped: list[str] = field(default_factory=list)
 
     def summary(self) -> dict:
         return {
@@ -152,6 +159,7 @@ class ProbeResult:
             "f_max_spread": self.f_max_spread,
             "limit": self.limit,
             "sites": [curve.summary() for curve in self.curves],
+            "skipped_sites": self.skipped,
         }
 
 
@@ -167,6 +175,15 @@ def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
 
 
+def _clear_start(
+    positions: np.ndarray, vertex: int, direction: np.ndarray, radius: float, thickness: float
+) -> bool:
+    """Whether the probe's start (module docstring, step 3) for this vertex and direction
+    is out of the cloth: no particle within `radius + thickness` of its centre."""
+    centre = positions[vertex] - (radius + thickness + APPROACH_GAP) * direction
+    return bool(np.linalg.norm(positions - centre, axis=1).min() >= radius + thickness)
+
+
 def choose_sites(
     positions: np.ndarray,
     faces: np.ndarray,
@@ -174,15 +191,17 @@ def choose_sites(
     route: list[str],
     pinned_indices: np.ndarray,
     radius: float,
+    thickness: float = 0.0,
     body_sites: int = BODY_SITES,
-) -> list[ProbeSite]:
-    """The sites of the protocol (module docstring, step 2) on the settled garment.
+) -> tuple[list[ProbeSite], list[str]]:
+    """The sites of the protocol (module docstring, step 2) on the settled garment, and the
+    route loops left out because the probe does not fit inside them.
 
     positions: (N, 3) [m] settled; loops: name -> ring of vertex indices; route: loop
-    names; pinned_indices: (P,); radius [m] of the probe."""
+    names; pinned_indices: (P,); radius [m] of the probe; thickness [m] of the cloth."""
     pinned = np.zeros(len(positions), dtype=bool)
     pinned[np.asarray(pinned_indices, dtype=np.int64)] = True
-    sites = []
+    sites, skipped = [], []
     for name in route:
         ring = np.asarray(loops[name], dtype=np.int64)
         free = ring[~pinned[ring]]
@@ -191,7 +210,8 @@ def choose_sites(
         vertex = int(free[np.lexsort((free, positions[free, 2]))[0]])
         direction = positions[vertex] - positions[ring].mean(axis=0)
         norm = np.linalg.norm(direction)
-        if norm == 0:
+        if norm == 0 or not _clear_start(positions, vertex, direction / norm, radius, thickness):
+            skipped.append(f"loop:{name}")
             continue
         sites.append(ProbeSite(f"loop:{name}", vertex, tuple((direction / norm).tolist())))
     on_loop = np.zeros(len(positions), dtype=bool)
@@ -209,16 +229,27 @@ def choose_sites(
         order = candidates[np.lexsort((candidates, positions[candidates, 2]))]
         normals = vertex_normals(positions, faces)
         centroid = positions.mean(axis=0)
-        quantiles = np.arange(1, body_sites + 1) / (body_sites + 1)
-        picks = sorted({int(order[round(q * (len(order) - 1))]) for q in quantiles})
-        for k, vertex in enumerate(picks):
-            normal = normals[vertex]
-            if not normal.any():
-                continue
-            if normal @ (positions[vertex] - centroid) < 0:
-                normal = -normal
-            sites.append(ProbeSite(f"body:{k}", vertex, tuple(normal.tolist())))
-    return sites
+        chosen = set()
+        for k in range(body_sites):
+            start = round((k + 1) / (body_sites + 1) * (len(order) - 1))
+            for vertex in (int(v) for v in order[start:]):
+                normal = normals[vertex]
+                if vertex in chosen or not normal.any():
+                    continue
+                outward = normal if normal @ (positions[vertex] - centroid) >= 0 else -normal
+                direction = next(
+                    (
+                        d
+                        for d in (outward, -outward)
+                        if _clear_start(positions, vertex, d, radius, thickness)
+                    ),
+                    None,
+                )
+                if direction is not None:
+                    chosen.add(vertex)
+                    sites.append(ProbeSite(f"body:{k}", vertex, tuple(direction.tolist())))
+                    break
+    return sites, skipped
 
 
 def nearest_triangle(
@@ -384,7 +415,9 @@ def probe_garment(
     far = vertices.max(axis=0) + 10.0 * (np.ptp(vertices, axis=0).max() + radius)
     settle(stepper, settle_time, far)
     settled = (stepper.positions.copy(), stepper.velocities.copy())
-    sites = choose_sites(settled[0], faces, loops, route, pinned_indices, radius, body_sites)
+    sites, skipped = choose_sites(
+        settled[0], faces, loops, route, pinned_indices, radius, params.thickness, body_sites
+    )
     if not sites:
         raise ValueError("the garment has no site to probe (every route loop pinned, no body)")
     curves = []
@@ -410,4 +443,5 @@ def probe_garment(
         f_max_spread=[min(values), max(values)],
         limit=curves[median].limit,
         curves=curves,
+        skipped=skipped,
     )

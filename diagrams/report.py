@@ -315,8 +315,8 @@ def table1_markdown(cells: Sequence[dict], config: dict) -> str:
         lines.append("| " + " | ".join(row) + " |")
     lines += [
         "",
-        "torn: the cloth over-stretched (or, under the tear rule, a sensor's force passed "
-        "F_max); overforce: a sensor's force passed F_max where that ends a trial on its own; "
+        "torn: an edge passed the fabric's limit strain; overforce: a sensed force passed "
+        "F_max (it ends the trial unless the scenario's overforce_ends_trial is off); "
         "stalled: not through the last loop within the control time, the hand within 1 cm of "
         "where it was 2 s before the end; timeout: any other end of the control time; "
         "unstable: the cloth simulation diverged; error: the trial raised; hang: killed at the "

@@ -14,6 +14,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from systems.cloth import ClothParams
+from systems.force_binner import DEFAULT_SENSOR_TIME_CONSTANT
 
 SCENARIOS_FILE = Path(__file__).resolve().with_name("scenarios.yaml")
 CONTROLLERS = ("haptic", "linear", "penalty")
@@ -116,12 +117,31 @@ class TimingConfig:
 
 
 @dataclass
+class SensorConfig:
+    """The haptic sensor model between the binned forces and the policy
+    (`systems.force_binner.HapticSensorModel`).
+
+    time_constant [s]: of its first-order low-pass (default: one scan period of a
+    capacitive whole-arm skin, see `DEFAULT_SENSOR_TIME_CONSTANT`; 0 = no filter).
+    noise [-]: half-width of the uniform noise added to each normalized force component
+    (0 = none; the paper author's later code used 0.1), drawn from the scenario's seed.
+    """
+
+    time_constant: float = DEFAULT_SENSOR_TIME_CONSTANT
+    noise: float = 0.0
+
+
+@dataclass
 class Scenario:
     """One dressing trial: task, controller (`haptic`, `linear`, `penalty`) and seed.
 
     f_max [N]: the force a sensor may exert on the cloth without tearing it (Eq. 2
-    normalizes by it; a sensor above it tears the cloth). strain_limit [-]: the cloth also
-    tears when any edge is stretched beyond `(1 + strain_limit)` times its rest length.
+    normalizes by it). 0 (the default): the garment's own F_max from the probe test
+    (`diagrams.calibrate`, cached); a positive number: an explicit override, recorded as
+    such in the trial record. strain_limit [-]: the cloth tears when any edge is stretched
+    beyond `(1 + strain_limit)` times its rest length. overforce_ends_trial: a sensed
+    force above F_max ends the trial as `overforce` (else it is only recorded; see
+    docs/architecture.md, "Tearing and force limits"). sensor: the haptic sensor model.
     """
 
     task: str = ""
@@ -130,8 +150,10 @@ class Scenario:
     limb: LimbConfig = field(default_factory=LimbConfig)
     garment: GarmentConfig = field(default_factory=GarmentConfig)
     cloth: ClothParams = field(default_factory=ClothParams)
-    f_max: float = 40.0
+    f_max: float = 0.0
     strain_limit: float = 1.0
+    overforce_ends_trial: bool = True
+    sensor: SensorConfig = field(default_factory=SensorConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     timing: TimingConfig = field(default_factory=TimingConfig)
 
@@ -171,6 +193,22 @@ def load_scenario(
         raise ScenarioError(
             f"unknown controller {scenario.controller!r}; known: {', '.join(CONTROLLERS)}"
         )
-    if scenario.f_max <= 0:
-        raise ScenarioError(f"f_max must be positive, got {scenario.f_max}")
+    if not scenario.f_max >= 0:
+        raise ScenarioError(
+            f"f_max must be 0 (the garment's probe F_max) or a positive override [N], "
+            f"got {scenario.f_max}"
+        )
+    if not (scenario.sensor.time_constant >= 0 and scenario.sensor.noise >= 0):
+        raise ScenarioError(
+            f"sensor time_constant [s] and noise [-] must be >= 0, got "
+            f"{scenario.sensor.time_constant}, {scenario.sensor.noise}"
+        )
     return scenario
+
+
+def use_garment_description(scenario: Scenario, path: Path | str) -> None:
+    """Put the garment description at `path` into `scenario` with its own route and pins
+    (`--garment FILE.yaml` of the command lines)."""
+    scenario.garment.description = str(Path(path).resolve())
+    scenario.garment.route = []
+    scenario.garment.pinned = []

@@ -3,12 +3,9 @@
 # so nested blocks merge their own anchors).
 #
 # Tearing: an edge stretched beyond 1.5 times its rest length (`strain_limit: 0.5`; the
-# settled garments peak at 0.04-0.3 near their pins), or a sensor's force above F_max.
-# F_max [N] per task: measured with `python diagrams/calibrate.py --task <task> --seeds 3`
-# (see that module: the largest sensor force the garment bore before tearing while the
-# haptics-blind linear controller drove the limb along the path at 1, 2, 4 and 8 times its
-# speed, each seed's ramp stopping at its first tear; seeds 0-2). Rerun it after changing
-# a task's limb, garment, path or cloth settings.
+# settled garments peak at 0.04-0.3 near their pins). F_max: no task sets `f_max`, so every
+# trial uses its garment's own F_max from the probe test (diagrams/probe.py, cached by
+# diagrams/calibrate.py; the tasks' values with their spread are in results/f_max/).
 
 _base: &base
   controller: haptic
@@ -41,7 +38,6 @@ _base: &base
 tube:
   <<: *base
   task: tube
-  f_max: 6.04  # calibrate.py --seeds 3
   limb:
     model: sphere
     sensor_spacing: 0.05
@@ -67,7 +63,6 @@ tube:
 jacket:
   <<: *base
   task: jacket
-  f_max: 2.3  # calibrate.py --seeds 3
   limb:
     model: arm
     base_translation: [0.1, -0.9, -0.4]
@@ -93,7 +88,6 @@ jacket:
 shorts:
   <<: *base
   task: shorts
-  f_max: 0.34  # calibrate.py --seeds 3
   limb:
     model: leg
     base_translation: [-0.08, 0.03, 1.05]
@@ -116,7 +110,6 @@ shorts:
 tshirt:
   <<: *base
   task: tshirt
-  f_max: 1.74  # calibrate.py --seeds 3
   limb:
     model: arm
     base_translation: [0.02, 0.0, -1.1]
@@ -139,7 +132,6 @@ tshirt:
 upper_body:
   <<: *base
   task: upper_body
-  f_max: 4.98  # calibrate.py --seeds 3
   cloth: *tube_cloth
   limb:
     model: upper_body

@@ -10,6 +10,7 @@ with the message kept. A scenario that cannot be built still raises `ScenarioErr
 from __future__ import annotations
 
 import cProfile
+import dataclasses
 import pstats
 import time
 from dataclasses import asdict, dataclass, field
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from diagrams.calibrate import garment_f_max
 from diagrams.dressing import MakeDressingDiagram
 from diagrams.scenarios import Scenario
 from systems.cloth_visualizer import write_recording
@@ -36,9 +38,18 @@ class TrialResult:
     """The outcome of one trial.
 
     success; time_to_completion [s] from the start of control (success only) or None;
-    failure: `torn`, `stalled`, `timeout`, `unstable`, `error` or None;
-    max_normalized_force [-]: the largest sensor force / F_max during control;
-    max_edge_strain [-]: the largest edge strain during control; sim_seconds [s] simulated;
+    failure: `torn`, `overforce`, `stalled`, `timeout`, `unstable`, `error` or None;
+    max_normalized_force [-]: the largest sensed force / F_max during control;
+    max_edge_strain [-]: the largest edge strain during control;
+    f_max [N]: the F_max the trial used; f_max_source: `probe:<cache key>` (the garment's
+    probe test, `diagrams.calibrate`) or `override` (the scenario's explicit `f_max`);
+    max_sensed_force, max_raw_force [N]: the largest sensed and per-step binned (before
+    the sensor model) force of any sensor during control; time_above_f_max [s]: control
+    time with a sensed force above F_max; first_overforce: the first sensed force above
+    F_max (`step`, `time` [s], `sensor`, `position` [m], `value` [-] = force / F_max) or
+    None; failure_detail: for a failure, `limit` (the label), `step` and `time` [s], the
+    `edge` (torn) or `sensor` (overforce), `position` [m] in the world and `value` (strain
+    or force / F_max), or None; sim_seconds [s] simulated;
     wall_seconds [s] of the whole trial (building included); friction [-] of the cloth;
     initial_condition: the values drawn from the seed; message: what went wrong for
     `error`; part_seconds: wall seconds [s] of the simulation split into cloth, ik,
@@ -56,6 +67,13 @@ class TrialResult:
     sim_seconds: float
     wall_seconds: float
     friction: float
+    f_max: float = 0.0
+    f_max_source: str = ""
+    max_sensed_force: float = 0.0
+    max_raw_force: float = 0.0
+    time_above_f_max: float = 0.0
+    first_overforce: dict | None = None
+    failure_detail: dict | None = None
     initial_condition: dict = field(default_factory=dict)
     message: str = ""
     part_seconds: dict[str, float] = field(default_factory=dict)
@@ -101,6 +119,8 @@ def run_trial(
     `record_path`, written as a self-contained HTML replay there. With `profile`, the
     result's `part_seconds` splits the simulation's wall time by part."""
     start = time.perf_counter()
+    f_max = garment_f_max(scenario)
+    scenario = dataclasses.replace(scenario, f_max=f_max.value)
     diagram, handles = MakeDressingDiagram(scenario, meshcat)
     simulator = Simulator(diagram)
     simulator.set_monitor(handles.monitor.monitor)
@@ -132,6 +152,11 @@ def run_trial(
     outcome = handles.monitor.outcome(handles.monitor.GetMyContextFromRoot(context))
     failure = "error" if message else (outcome.failure if outcome.decided else "timeout")
     success = outcome.success and not message
+    detail = None
+    if not success:
+        detail = {"limit": "error", "time": float(context.get_time())}
+        if not message and outcome.failure_detail is not None:
+            detail = _without_none(asdict(outcome.failure_detail))
     return TrialResult(
         task=scenario.task,
         controller=scenario.controller,
@@ -139,15 +164,30 @@ def run_trial(
         success=bool(success),
         time_to_completion=outcome.time_to_completion if success else None,
         failure=None if success else failure,
-        max_normalized_force=float(outcome.max_normalized_force),
+        max_normalized_force=float(outcome.max_sensed_force),
         max_edge_strain=float(outcome.max_edge_strain),
         sim_seconds=float(context.get_time()),
         wall_seconds=time.perf_counter() - start,
         friction=float(handles.cloth_params.friction),
+        f_max=f_max.value,
+        f_max_source=f_max.source,
+        max_sensed_force=float(outcome.max_sensed_force) * f_max.value,
+        max_raw_force=float(outcome.max_raw_force) * f_max.value,
+        time_above_f_max=float(outcome.time_above_f_max),
+        first_overforce=(
+            None
+            if outcome.first_overforce is None
+            else _without_none(asdict(outcome.first_overforce))
+        ),
+        failure_detail=detail,
         initial_condition=_json_able(handles.initial_condition),
         message=message,
         part_seconds=_part_seconds(profiler, simulation_seconds) if profiler else {},
     )
+
+
+def _without_none(record: dict) -> dict:
+    return {key: value for key, value in record.items() if value is not None}
 
 
 def _json_able(value):

@@ -8,6 +8,10 @@ limb). A sensor feels the reaction, the force the cloth exerts on it, which poin
 the cloth toward the limb's free side: the same sense as the funnel observation `(d / r)
 n`, n pushing the sphere out of the wall, that the sphere policy was trained on. So the
 binned sum is negated before it is normalized.
+
+`HapticSensorModel` stands between the binned force and its readers (the policy and the
+force limit): a real tactile skin does not report the solver's per-step force but a
+filtered, sampled and possibly noisy version of it.
 """
 
 from __future__ import annotations
@@ -108,3 +112,90 @@ class ContactForceBinner(LeafSystem):
             )
         )
         output.SetFromVector(-binned.ravel() / self._max_force)
+
+
+# A real tactile skin of the class the limb's sensors stand for: the capacitive whole-arm
+# skin for human-friendly robots of Ulmen and Cutkosky ("A Robust, Low-Cost and Low-Noise
+# Artificial Skin for Human-Friendly Robots", ICRA 2010), whose arrays "can be scanned
+# hundreds of times per second" with a "dynamic response [that] remains flat over a broad
+# frequency range". The transducer is thus faster than its read-out, and the sensed
+# signal is a sample of the skin at least every 10 ms ("hundreds" per second: 100 Hz or
+# more). A first-order low-pass with the time constant of one such scan period, 10 ms,
+# is the slowest sensor that class allows; decided from the sensor, not from any trial.
+DEFAULT_SENSOR_TIME_CONSTANT = 0.01
+
+
+class HapticSensorModel(LeafSystem):
+    """What a haptic sensor reports of the binned contact force: a first-order low-pass
+    plus optional uniform noise, sampled every `time_step` [s].
+
+    Input port `haptic_forces` (3S) [-]: the binned force of every sensor / F_max
+    (`ContactForceBinner`). Output port `sensed_forces` (3S) [-]: the filtered force plus
+    the current noise sample (what the policy reads and the force limit judges).
+
+    Discrete state: `filtered` (3S), the noise-free filter output; `noise` (3S), the noise
+    of the current sample; `sample` (1), how many updates have run. Every `time_step`:
+    `filtered += (1 - exp(-time_step / time_constant)) (input - filtered)` (the exact
+    sampled first-order response, so a unit step reads `1 - exp(-t / time_constant)` at
+    the sample times; time_constant 0 passes the input through), then each component's
+    noise is drawn uniform in [-noise, noise] from a generator keyed by (`seed`, sample
+    index), so a trial is reproducible from its seed alone.
+    """
+
+    def __init__(
+        self,
+        num_sensors: int,
+        time_step: float,
+        time_constant: float = DEFAULT_SENSOR_TIME_CONSTANT,
+        noise: float = 0.0,
+        seed: int = 0,
+    ):
+        super().__init__()
+        if num_sensors < 1:
+            raise ValueError(f"need at least one sensor, got {num_sensors}")
+        if not time_step > 0:
+            raise ValueError(f"time_step must be > 0 [s], got {time_step}")
+        if not time_constant >= 0:
+            raise ValueError(f"time_constant must be >= 0 [s], got {time_constant}")
+        if not noise >= 0:
+            raise ValueError(f"noise must be >= 0 (of F_max), got {noise}")
+        size = 3 * num_sensors
+        self._gain = 1.0 if time_constant == 0 else 1.0 - np.exp(-time_step / time_constant)
+        self._noise = float(noise)
+        self._seed = int(seed)
+        self._haptic_forces_port = self.DeclareVectorInputPort(name="haptic_forces", size=size)
+        self._filtered_index = self.DeclareDiscreteState(size)
+        self._noise_index = self.DeclareDiscreteState(size)
+        self._sample_index = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=time_step, offset_sec=0.0, update=self._update
+        )
+        self._sensed_forces_port = self.DeclareVectorOutputPort(
+            name="sensed_forces",
+            size=size,
+            calc=self._calc_sensed_forces,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    def get_haptic_forces_input_port(self):
+        return self._haptic_forces_port
+
+    def get_sensed_forces_output_port(self):
+        return self._sensed_forces_port
+
+    def _update(self, context, discrete_state):
+        raw = self._haptic_forces_port.Eval(context)
+        filtered = context.get_discrete_state(self._filtered_index).value()
+        sample = context.get_discrete_state(self._sample_index).GetAtIndex(0) + 1
+        discrete_state.set_value(self._filtered_index, filtered + self._gain * (raw - filtered))
+        if self._noise > 0:
+            rng = np.random.default_rng([self._seed, int(sample)])
+            noise = rng.uniform(-self._noise, self._noise, size=raw.size)
+            discrete_state.set_value(self._noise_index, noise)
+        discrete_state.get_mutable_vector(self._sample_index).SetAtIndex(0, sample)
+
+    def _calc_sensed_forces(self, context, output):
+        output.SetFromVector(
+            context.get_discrete_state(self._filtered_index).value()
+            + context.get_discrete_state(self._noise_index).value()
+        )

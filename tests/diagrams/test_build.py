@@ -76,24 +76,3 @@ def test_recorded_replay_is_a_self_contained_html(tmp_path, capsys):
     html = replay.read_text()
     assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:200]
     assert "http://" not in html.split("<script", 1)[0]
-
-
-def test_calibration_reports_the_largest_force_over_its_trials(capsys):
-    from diagrams.calibrate import main as calibrate_main
-
-    code = calibrate_main(["--task", "tube", "--seeds", "1", "--scenario_text", SHORT, "--json"])
-    assert code == 0
-    record = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert record["task"] == "tube"
-    assert record["peak_forces"] and set(record["peak_forces"]) == set(record["outcomes"])
-    assert record["f_max"] == pytest.approx(max(record["peak_forces"].values()))
-    # The load ramp doubles the speed until the garment tears.
-    assert next(iter(record["peak_forces"])) == "1x/0"
-
-
-def test_calibration_of_an_unknown_task_exits_2(capsys):
-    from diagrams.calibrate import main as calibrate_main
-
-    with pytest.raises(SystemExit) as exit_info:
-        calibrate_main(["--task", "sweater"])
-    assert exit_info.value.code == 2

@@ -150,7 +150,10 @@ USER_LIMB = """<?xml version="1.0"?>
 
 
 def test_an_exploding_cloth_is_an_unstable_trial_not_an_exception():
-    scenario = load_scenario("tube", scenario_text=SHORT + "\ncloth: {max_speed: 1.0e-6}")
+    # An explicit F_max: the probe test cannot measure one on a cloth that blows up.
+    scenario = load_scenario(
+        "tube", scenario_text=SHORT + "\ncloth: {max_speed: 1.0e-6}\nf_max: 1.0"
+    )
     result = run_trial(scenario)
     assert (result.success, result.failure) == (False, "unstable")
     assert result.sim_seconds < 0.1

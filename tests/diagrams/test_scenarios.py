@@ -21,7 +21,8 @@ def test_every_task_loads_with_the_papers_protocol(task):
     assert dut.task == task
     assert dut.controller == "haptic"
     assert dut.cloth.friction == pytest.approx(0.2)
-    assert dut.f_max > 0
+    assert dut.f_max == 0, "F_max is the garment's own, from the probe test"
+    assert dut.overforce_ends_trial
     assert dut.control.leading_weight == pytest.approx(40.0)
     assert (dut.timing.settle, dut.timing.interpolation, dut.timing.control) == (2.0, 2.0, 10.0)
 

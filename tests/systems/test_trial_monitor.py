@@ -1,4 +1,5 @@
-"""The trial monitor decides success, torn, stalled, timeout and unstable on hand-made inputs."""
+"""The trial monitor decides success, torn, overforce, stalled, timeout and unstable on
+hand-made inputs, and records the force numbers and failure details."""
 
 import numpy as np
 import pytest
@@ -38,12 +39,17 @@ class Trial:
         self.context = self.simulator.get_mutable_context()
         self.set(hand=[0, 0, -0.3])
 
-    def set(self, hand, forces=None, strain=0.05, status=0.0):
+    def set(self, hand, forces=None, strain=0.05, status=0.0, raw=None, vertices=None):
+        """`forces` are the sensed forces (the raw ones too unless `raw` is given)."""
         dut, context = self.dut, self.context
         sensors = np.vstack([hand, [0, 0, -0.6]])
         forces = np.zeros((NUM_SENSORS, 3)) if forces is None else np.asarray(forces)
+        raw = forces if raw is None else np.asarray(raw)
+        if vertices is not None:
+            self.vertices = vertices
         dut.get_sensor_positions_input_port().FixValue(context, sensors.ravel())
-        dut.get_haptic_forces_input_port().FixValue(context, forces.ravel())
+        dut.get_haptic_forces_input_port().FixValue(context, raw.ravel())
+        dut.get_sensed_forces_input_port().FixValue(context, forces.ravel())
         dut.get_vertex_positions_input_port().FixValue(context, self.vertices.ravel())
         dut.get_max_edge_strain_input_port().FixValue(context, [strain])
         dut.get_cloth_status_input_port().FixValue(context, [status])
@@ -131,28 +137,84 @@ def test_a_hand_that_moved_only_before_the_stall_window_stalled():
     assert outcome.failure == "stalled"
 
 
-@pytest.mark.parametrize(
-    "inputs",
-    [
-        {"forces": [[0.0, 0.0, 0.0], [0.8, 0.0, 0.7]]},  # |f| = 1.06 F_max on a trailing sensor
-        {"strain": 1.5},
-    ],
-)
-def test_torn(inputs):
-    trial = Trial(strain_limit=1.0)
-    trial.set(hand=[0, 0, -0.3], **inputs)
+def test_torn_at_the_most_stretched_edge_with_its_details():
+    vertices, opening, cuff = cuff_and_opening()
+    edges = np.column_stack([cuff, np.roll(cuff, -1)])
+    rest = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    trial = Trial(strain_limit=0.5, edges=edges, rest_lengths=rest)
+    stretched = vertices.copy()
+    stretched[cuff[3]] *= [2.5, 2.5, 1.0]  # pulls the edges (2, 3) and (3, 4) of the cuff
+    trial.set(hand=[0, 0, -0.3], strain=1.5, vertices=stretched)
     outcome, _ = trial.run(CONTROL_START - 0.5)
     assert not outcome.decided, "tearing counts only during control"
     outcome, _ = trial.run(CONTROL_START + 0.5)
     assert outcome.decided and outcome.failure == "torn" and not outcome.success
     assert trial.context.get_time() == pytest.approx(CONTROL_START, abs=0.011)
+    detail = outcome.failure_detail
+    assert detail.limit == "torn" and detail.value == pytest.approx(1.5)
+    assert detail.step == 0 and detail.time == pytest.approx(CONTROL_START, abs=0.011)
+    assert set(detail.edge) in ({int(cuff[2]), int(cuff[3])}, {int(cuff[3]), int(cuff[4])})
+    a, b = detail.edge
+    np.testing.assert_allclose(detail.position, 0.5 * (stretched[a] + stretched[b]))
+
+
+def test_an_overforce_in_the_sensed_force_ends_the_trial_on_that_sensor():
+    trial = Trial()
+    sensed = [[0.0, 0.0, 0.0], [0.8, 0.0, 0.7]]  # |f| = 1.06 F_max on the trailing sensor
+    trial.set(hand=[0, 0, -0.3], forces=sensed)
+    outcome, _ = trial.run(CONTROL_START - 0.5)
+    assert not outcome.decided, "force limits count only during control"
+    trial.run(CONTROL_START + 0.3)
+    outcome = trial.outcome()
+    assert outcome.decided and outcome.failure == "overforce" and not outcome.success
+    detail = outcome.failure_detail
+    assert detail.sensor == 1 and detail.value == pytest.approx(np.hypot(0.8, 0.7))
+    np.testing.assert_allclose(detail.position, [0, 0, -0.6])
+    assert outcome.first_overforce == detail
+
+
+def test_a_raw_spike_the_sensor_does_not_report_is_no_overforce():
+    trial = Trial()
+    trial.set(hand=[0, 0, -0.3], forces=[[0.0, 0.0, 0.5], [0, 0, 0]], raw=[[0, 0, 2.0], [0, 0, 0]])
+    outcome, _ = trial.run(CONTROL_START + 0.3)
+    assert not outcome.decided
+    assert outcome.max_raw_force == pytest.approx(2.0)
+    assert outcome.max_sensed_force == pytest.approx(0.5)
+    assert outcome.time_above_f_max == 0.0 and outcome.first_overforce is None
+
+
+def test_without_the_switch_an_overforce_is_recorded_and_the_trial_goes_on():
+    trial = Trial(overforce_ends_trial=False)
+    trial.run(CONTROL_START + 0.2)
+    trial.set(hand=[0, 0, -0.3], forces=[[0.0, 0.0, 1.2], [0, 0, 0]])
+    trial.run(CONTROL_START + 0.5)
+    trial.set(hand=[0, 0, -0.3])
+    outcome, _ = trial.run(CONTROL_START + 1.0)
+    assert not outcome.decided
+    assert outcome.max_sensed_force == pytest.approx(1.2)
+    assert outcome.time_above_f_max == pytest.approx(0.3, abs=0.011)
+    first = outcome.first_overforce
+    assert first.sensor == 0 and first.time == pytest.approx(CONTROL_START + 0.2, abs=0.011)
+    trial.set(hand=[0.0, 0.02, 0.05])  # then it succeeds
+    outcome, _ = trial.run(CONTROL_START + 1.5)
+    assert outcome.success and outcome.first_overforce == first
+
+
+def test_a_stall_records_where_the_hand_was():
+    trial = Trial()
+    outcome, _ = trial.run(CONTROL_START + 2.5)
+    assert outcome.failure == "stalled"
+    assert outcome.failure_detail.limit == "stalled"
+    assert outcome.failure_detail.position == pytest.approx([0, 0, -0.3])
+    assert outcome.failure_detail.step == 200
 
 
 def test_max_force_is_recorded():
     trial = Trial()
     trial.set(hand=[0, 0, -0.3], forces=[[0.3, 0.0, 0.4], [0.0, 0.0, 0.1]])
     outcome, _ = trial.run(CONTROL_START + 0.2)
-    assert outcome.max_normalized_force == pytest.approx(0.5)
+    assert outcome.max_sensed_force == pytest.approx(0.5)
+    assert outcome.max_raw_force == pytest.approx(0.5)
 
 
 def test_max_strain_is_recorded():

@@ -1,0 +1,130 @@
+"""F_max from the probe test through `diagrams/calibrate.py`: its cache, its command line,
+and the F_max every trial record carries."""
+
+import json
+
+import pytest
+
+from diagrams import calibrate
+from diagrams.calibrate import cache_dir, cache_key, garment_f_max, probe_record, probe_setup
+from diagrams.scenarios import load_scenario, use_garment_description
+from models.garments import make_tube
+
+# A coarse tube (about 200 vertices): a probe test of a second or two.
+SMALL_TUBE = "garment: {resolution: 16}"
+SHORT = "timing: {settle: 0.1, interpolation: 0.1, control: 0.3}"
+
+
+def small_tube_scenario(extra: str = ""):
+    return load_scenario("tube", scenario_text=SMALL_TUBE + "\n" + extra)
+
+
+def write_tube_description(directory, name="my_tube", radius=0.1):
+    """A user's garment description: an OBJ tube (coarse) with its own route and pins."""
+    tube = make_tube(14.0, radius=radius, length=0.5)
+    lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in tube.vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in tube.faces]
+    (directory / f"{name}.obj").write_text("\n".join(lines) + "\n")
+    path = directory / f"{name}.yaml"
+    path.write_text(f"mesh: {name}.obj\nname: {name}\npinned: [0]\nroute: [0, 1]\n")
+    return path
+
+
+def test_the_probe_result_is_cached_and_a_corrupt_cache_file_is_rebuilt():
+    scenario = small_tube_scenario()
+    first = probe_record(scenario, progress=None)
+    assert first["source"] == "computed" and first["f_max"] > 0
+    path = cache_dir() / f"{first['cache_key']}.json"
+    assert path.is_file()
+    again = probe_record(scenario, progress=None)
+    assert again["source"] == "cache" and again["f_max"] == first["f_max"]
+
+    path.write_text('{"f_max": 1e9, "cache_key": ')  # truncated, e.g. a killed writer
+    with pytest.warns(UserWarning, match="corrupt"):
+        rebuilt = probe_record(scenario, progress=None)
+    assert rebuilt["source"] == "computed" and rebuilt["f_max"] == first["f_max"]
+    assert json.loads(path.read_text())["f_max"] == first["f_max"]
+
+    bogus = {**json.loads(path.read_text()), "f_max": -3.0}  # parses, but is no F_max
+    path.write_text(json.dumps(bogus))
+    with pytest.warns(UserWarning, match="valid record"):
+        assert probe_record(scenario, progress=None)["f_max"] == first["f_max"]
+
+
+def test_the_key_follows_what_the_probe_depends_on_and_nothing_else():
+    base = cache_key(probe_setup(small_tube_scenario()))
+    assert cache_key(probe_setup(small_tube_scenario(SHORT))) == base  # trial timing
+    assert cache_key(probe_setup(small_tube_scenario("seed: 9"))) == base  # orientation draw
+    assert cache_key(probe_setup(small_tube_scenario("cloth: {friction: 0.5}"))) != base
+    assert cache_key(probe_setup(small_tube_scenario("strain_limit: 0.3"))) != base
+    assert cache_key(probe_setup(small_tube_scenario("garment: {resolution: 18}"))) != base
+
+
+def test_an_explicit_f_max_overrides_the_probe_and_says_so():
+    f_max = garment_f_max(small_tube_scenario("f_max: 2.5"))
+    assert (f_max.value, f_max.source, f_max.record) == (2.5, "override", None)
+
+
+def test_a_garment_description_gets_its_own_f_max(tmp_path, capsys):
+    path = write_tube_description(tmp_path)
+    code = calibrate.main(["--task", "tube", "--garment", str(path), "--json"])
+    assert code == 0
+    record = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert record["garment"] == "my_tube" and record["task"] == "tube"
+    assert record["f_max"] > 0 and record["limit"] in ("strain", "punch_through", "depth")
+    low, high = record["f_max_spread"]
+    assert low <= record["f_max"] <= high
+    assert len(record["sites"]) >= 2
+    scenario = load_scenario("tube")
+    use_garment_description(scenario, path)
+    assert cache_key(probe_setup(scenario)) == record["cache_key"]
+    assert record["cache_key"] != cache_key(probe_setup(load_scenario("tube")))
+
+
+def test_a_trial_of_a_garment_description_records_its_own_f_max(tmp_path, capsys):
+    from diagrams.trial import run_trial
+
+    path = write_tube_description(tmp_path, "other_tube", radius=0.11)
+    scenario = load_scenario("tube", scenario_text=SHORT, controller="linear")
+    use_garment_description(scenario, path)
+    result = run_trial(scenario).to_dict()
+    record = probe_record(scenario, progress=None)
+    assert record["source"] == "cache", "the trial computed and cached it"
+    assert result["f_max"] == record["f_max"]
+    assert result["f_max_source"] == f"probe:{record['cache_key']}"
+    assert "running the probe test" in capsys.readouterr().err
+    for name in ("max_sensed_force", "max_raw_force", "time_above_f_max"):
+        assert result[name] >= 0
+    assert result["max_sensed_force"] == pytest.approx(
+        result["max_normalized_force"] * result["f_max"]
+    )
+    if not result["success"]:
+        assert result["failure_detail"]["limit"] == result["failure"]
+
+
+def test_calibrate_prints_a_readable_line(capsys):
+    code = calibrate.main(["--task", "tube", "--scenario_text", SMALL_TUBE])
+    assert code == 0
+    line = capsys.readouterr().out
+    assert "F_max =" in line and "limit" in line
+
+
+def test_calibration_of_an_unknown_task_exits_2(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        calibrate.main(["--task", "sweater"])
+    assert exit_info.value.code == 2
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("f_max: -1.0", "f_max"),
+        ("sensor: {time_constant: -0.01}", "sensor"),
+        ("sensor: {noise: -1}", "sensor"),
+    ],
+)
+def test_bad_force_settings_are_scenario_errors(text, field):
+    from diagrams.scenarios import ScenarioError
+
+    with pytest.raises(ScenarioError, match=field):
+        load_scenario("tube", scenario_text=text)
