@@ -56,7 +56,9 @@ def test_record_without_meshcat_is_refused(capsys, tmp_path):
 def test_json_trial_runs_end_to_end_as_a_script(tmp_path):
     graph = tmp_path / "diagram.dot"
     command = [sys.executable, "diagrams/build.py", "--task", "tube", "--seed", "2"]
-    command += ["--no-meshcat", "--json", "--scenario_text", SHORT, "--graphviz", str(graph)]
+    # An explicit F_max, so large that no force ends the trial early (and recorded as such).
+    text = SHORT + "\nf_max: 1000.0"
+    command += ["--no-meshcat", "--json", "--scenario_text", text, "--graphviz", str(graph)]
     completed = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
     lines = completed.stdout.strip().splitlines()
@@ -65,6 +67,7 @@ def test_json_trial_runs_end_to_end_as_a_script(tmp_path):
     assert FIELDS <= set(record)
     assert (record["task"], record["controller"], record["seed"]) == ("tube", "haptic", 2)
     assert record["sim_seconds"] == pytest.approx(0.5, abs=0.02)
+    assert (record["f_max"], record["f_max_source"]) == (1000.0, "override")
     assert graph.read_text().lstrip().startswith("digraph")
 
 
