@@ -10,6 +10,20 @@ straight to the target at the policy's speed bound on the same episodes. Starts 
 wall" are those whose straight path to the target goes deep into the wall; they are reported
 apart. ``--time-step 0.01`` evaluates at a finer control step (the dressing frame) for the
 same duration in seconds.
+
+``--checks`` adds the acceptance checks of a shipped policy (:data:`ACCEPTANCE`, fixed before
+the policies were trained) and exits with status 1 if one fails:
+
+- ``zero_input_speed`` [funnel m/s]: the speed at target offset 0 and force 0; every trailing
+  sensor on a limb sees that input in free space, so it must not move.
+- ``median_heading_error_deg``: over 500 free-space offsets uniform in the start box (farther
+  than the success distance), the angle between the velocity and the offset (180 deg for a
+  zero velocity).
+- ``rotation_error``: over 500 observations (those offsets, half with a random force of norm
+  up to 0.5) each under its own random rotation ``R``, the median of
+  ``||act(R o) - R act(o)|| / ||act(o)||``: the task has no preferred direction.
+- ``success_rate``, ``deep_penetration_rate``, ``behind_wall_success_rate``: the funnel scores
+  above; the behind-wall one is required of the proposed policy (variant ``haptic``) only.
 """
 
 from __future__ import annotations
@@ -22,6 +36,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from models.policy import PolicyFormatError, SpherePolicy
 from training.funnel_env import (
@@ -46,6 +61,7 @@ class Rollouts:
     deep: np.ndarray  # (n,) bool
     steps: np.ndarray  # (n,) steps taken
     peak_force: np.ndarray  # (n,) largest normalized force d / r met [-]
+    mean_force: np.ndarray  # (n,) normalized force d / r averaged over the episode's steps [-]
     mean_speed: float  # [m/s], over all steps of all episodes
 
 
@@ -85,6 +101,7 @@ def run_episodes(
     deep = np.zeros(n, dtype=bool)
     steps = np.zeros(n, dtype=np.int64)
     peak_force = np.linalg.norm(observations[:, 3:], axis=1)
+    force_sum = np.zeros(n)
     speed_sum, speed_count = 0.0, 0
     for _ in range(task.max_episode_steps):
         indices = np.flatnonzero(active)
@@ -103,9 +120,11 @@ def run_episodes(
         deep[indices] = result.deep
         force = np.linalg.norm(result.observations[:, 3:], axis=1)
         peak_force[indices] = np.maximum(peak_force[indices], force)
+        force_sum[indices] += force
         active[indices] = ~result.terminated
     mean_speed = speed_sum / max(speed_count, 1) / task.time_step
-    return Rollouts(reached, deep, steps, peak_force, mean_speed)
+    mean_force = force_sum / np.maximum(steps, 1)
+    return Rollouts(reached, deep, steps, peak_force, mean_force, mean_speed)
 
 
 def blind_controller(task: FunnelTask) -> Controller:
@@ -132,7 +151,11 @@ def _rates(rollouts: Rollouts, behind: np.ndarray, task: FunnelTask) -> dict:
         "mean_time_to_target": None if mean_steps is None else mean_steps * task.time_step,
         "mean_speed": rollouts.mean_speed,
         "mean_peak_force": float(rollouts.peak_force.mean()),
+        "mean_force": float(rollouts.mean_force.mean()),
         "behind_wall_success_rate": float(rollouts.reached[behind].mean())
+        if behind.any()
+        else None,
+        "behind_wall_mean_force": float(rollouts.mean_force[behind].mean())
         if behind.any()
         else None,
     }
@@ -163,6 +186,77 @@ def evaluate_policy(
     }
 
 
+# name: (comparison, threshold); stated in issue 11 before the policies were trained.
+ACCEPTANCE = {
+    "zero_input_speed": ("<=", 0.01),
+    "median_heading_error_deg": ("<=", 3.0),
+    "rotation_error": ("<=", 1e-6),
+    "success_rate": (">=", 0.99),
+    "deep_penetration_rate": ("<=", 0.01),
+    "behind_wall_success_rate": (">=", 0.95),
+}
+SYMMETRY_SAMPLES = 500
+
+
+def symmetry_scores(policy: SpherePolicy, seed: int) -> dict:
+    """``zero_input_speed``, ``median_heading_error_deg`` and ``rotation_error`` (module
+    docstring) of ``policy``, from ``seed``."""
+    rng = np.random.default_rng(seed)
+    task = FunnelTask(**policy.metadata["task"])
+    offsets = rng.uniform(-task.start_half_width, task.start_half_width, (4 * SYMMETRY_SAMPLES, 3))
+    offsets = offsets[np.linalg.norm(offsets, axis=1) > task.success_distance][:SYMMETRY_SAMPLES]
+    free = np.hstack([offsets, np.zeros_like(offsets)])
+    velocities = policy.act(free)
+    speeds = np.linalg.norm(velocities, axis=1)
+    cosines = np.einsum("ij,ij->i", velocities, offsets) / np.maximum(
+        speeds * np.linalg.norm(offsets, axis=1), 1e-300
+    )
+    heading = np.where(speeds > 0, np.degrees(np.arccos(np.clip(cosines, -1.0, 1.0))), 180.0)
+
+    forces = rng.normal(size=offsets.shape)
+    forces *= rng.uniform(0.0, 0.5, (len(forces), 1)) / np.linalg.norm(forces, axis=1)[:, None]
+    forces[: len(forces) // 2] = 0.0
+    observations = np.hstack([offsets, forces])
+    rotations = Rotation.random(len(observations), random_state=rng).as_matrix()
+    rotated = np.hstack(
+        [np.einsum("nij,nj->ni", rotations, observations[:, k : k + 3]) for k in (0, 3)]
+    )
+    expected = np.einsum("nij,nj->ni", rotations, policy.act(observations))
+    errors = np.linalg.norm(policy.act(rotated) - expected, axis=1) / np.maximum(
+        np.linalg.norm(expected, axis=1), 1e-12
+    )
+    zero_speed = np.linalg.norm(policy.act(np.zeros((1, 6))))
+    return {
+        "zero_input_speed": float(zero_speed),
+        "median_heading_error_deg": float(np.median(heading)),
+        "rotation_error": float(np.median(errors)),
+        "max_rotation_error": float(errors.max()),
+    }
+
+
+def acceptance_checks(policy: SpherePolicy, evaluation: dict, seed: int) -> dict:
+    """Each :data:`ACCEPTANCE` score of ``policy`` with its threshold and whether it passes
+    (``None`` where it does not apply); ``evaluation`` is :func:`evaluate_policy`'s."""
+    scores = {**symmetry_scores(policy, seed), **evaluation}
+    checks = {}
+    for name, (comparison, threshold) in ACCEPTANCE.items():
+        value = scores[name]
+        applies = name != "behind_wall_success_rate" or policy.metadata.get("variant") == "haptic"
+        if value is None or not applies:
+            passed = None
+        elif comparison == "<=":
+            passed = bool(value <= threshold)
+        else:
+            passed = bool(value >= threshold)
+        checks[name] = {
+            "value": value,
+            "comparison": comparison,
+            "threshold": threshold,
+            "pass": passed,
+        }
+    return checks
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, required=True, help="policy directory")
@@ -175,21 +269,38 @@ def main(argv: list[str] | None = None) -> int:
         help="control step [s] (default: the policy's training step), e.g. 0.01",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON line")
+    parser.add_argument(
+        "--checks",
+        action="store_true",
+        help="add the acceptance checks; exit status 1 if one fails",
+    )
     args = parser.parse_args(argv)
     try:
         policy = SpherePolicy.load(args.policy)
         result = evaluate_policy(policy, args.episodes, args.seed, args.time_step)
     except (PolicyFormatError, ValueError) as error:
         parser.error(str(error))
+    failed = False
+    if args.checks:
+        result["checks"] = acceptance_checks(policy, result, args.seed)
+        failed = any(check["pass"] is False for check in result["checks"].values())
+        result["passed"] = not failed
     if args.json:
         print(json.dumps(result))
     else:
         blind = result.pop("haptics_blind")
+        checks = result.pop("checks", {})
         for key, value in result.items():
             print(f"{key:28s} {value}")
         for key, value in blind.items():
             print(f"blind {key:22s} {value}")
-    return 0
+        for key, check in checks.items():
+            verdict = {True: "pass", False: "FAIL", None: "n/a"}[check["pass"]]
+            print(
+                f"check {key:26s} {check['value']:.4g} {check['comparison']} "
+                f"{check['threshold']:g}  {verdict}"
+            )
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -1,12 +1,28 @@
 """Train the haptic-sphere policy on the analytic funnel with TRPO and export it.
 
-    python training/train.py                      # proposed method -> models/policies/haptic_sphere
-    python training/train.py --variant penalty    # Baseline 2 -> models/policies/force_penalty
+    python training/train.py --seed 1             # proposed -> models/policies/haptic_sphere/seed_1
+    python training/train.py --variant penalty    # Baseline 2 -> models/policies/force_penalty/seed_0
+    python training/train.py --frame world        # the plain world-frame MLP (ablation)
     python training/train.py --test               # a run of seconds, into a temporary directory
 
 TRPO from sb3-contrib, an MLP of 2 x 32 tanh units for the policy and the value function, the
 paper's budget of 500 iterations x 4,000 steps by default, and the curriculum shallow -> wide
-funnel. The export is ``policy.yaml`` plus ``weights.npz`` (see ``models/policy.py``).
+funnel. The policy is trained in the frame it is shipped in (``--frame``, default
+``canonical``: ``models/policy.py`` and ``training/sphere_network.py``). The export is
+``policy.yaml`` plus ``weights.npz``.
+
+Baseline 2's force-penalty weight is fixed by this rule, written before its sweep was run
+(``training/penalty_sweep.py``, weights 1, 3, 10, 30, 100). The paper describes Baseline 2 as
+"quite successful during analytical funnel training", "unwilling to push on the cloth even when
+the forces are low" and "never tearing the cloth". Each weight is trained with seed 0 and
+evaluated as in ``training/evaluate_funnel.py`` (1,000 episodes, seed 7, the wide funnel, deep
+penetration ends an episode as a failure). The force measure is the behind-wall mean force:
+over the starts whose straight path is blocked by the wall, the mean over their steps of the
+sensed normalized force ``d / r`` (zero out of contact). The weight is the smallest one at which
+the funnel success rate is at least 0.95 and the behind-wall mean force is at most half that of
+the proposed policy (``haptic_sphere`` seed 0, same evaluation). If no swept weight meets both,
+the largest weight whose success is at least 0.95 is taken and the shortfall reported; if none
+has that success, no weight is chosen and the sweep reports it.
 """
 
 from __future__ import annotations
@@ -31,7 +47,14 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecMonitor
 
-from models.policy import FORMAT_VERSION, POLICY_FILE, SpherePolicy, policy_directory, weight_names
+from models.policy import (
+    FORMAT_VERSION,
+    FRAMES,
+    NETWORK_SIZES,
+    POLICY_FILE,
+    SpherePolicy,
+    policy_directory,
+)
 from training.evaluate_funnel import evaluate_policy
 from training.funnel_env import (
     PENALTY_TASK,
@@ -41,6 +64,7 @@ from training.funnel_env import (
     FunnelGeometry,
     FunnelTask,
 )
+from training.sphere_network import HIDDEN_SIZES, SpherePolicyNetwork
 
 VARIANTS = {"haptic": "haptic_sphere", "penalty": "force_penalty"}
 WEIGHTS_FILE = "weights.npz"
@@ -56,12 +80,27 @@ LIMB_TRANSFER = (
     "queried at a finer control step (e.g. the 0.01 s cloth frame) than the 0.1 s funnel step."
 )
 
+FRAME_DESCRIPTIONS = {
+    "canonical": "e1 = unit target offset (the force's direction at zero offset), e2 = unit "
+    "part of the force orthogonal to e1 (zero where undefined); the MLP reads (offset.e1, "
+    "force.e1, force.e2) and returns the velocity along e1 and e2, sign-averaged over e2 and "
+    "with the output at zero input subtracted (models/policy.py)",
+    "world": "the MLP reads the observation and returns the velocity in world axes",
+}
+ACTION_CLIPPING = {
+    "canonical": "the norm to bound",
+    "world": "each component to [-bound, bound], then the norm to bound",
+}
+
 
 @dataclasses.dataclass
 class TrainConfig:
     """One training run. The defaults are the paper's budget and the shipped settings."""
 
     variant: str = "haptic"
+    frame: str = "canonical"
+    # Baseline 2 only: the force-penalty weight (None: the shipped one, PENALTY_TASK's).
+    penalty_weight: float | None = None
     iterations: int = 500
     steps_per_iteration: int = 4000
     num_envs: int = 100
@@ -83,6 +122,15 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {self.variant!r}")
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {list(FRAMES)}, got {self.frame!r}")
+        if self.penalty_weight is not None and (
+            self.variant != "penalty" or not self.penalty_weight > 0
+        ):
+            raise ValueError(
+                f"penalty_weight must be positive and needs variant 'penalty', got "
+                f"{self.penalty_weight!r} with variant {self.variant!r}"
+            )
         if self.iterations < 1 or self.num_envs < 1:
             raise ValueError("iterations and num_envs must be at least 1")
         if self.steps_per_iteration % self.num_envs:
@@ -93,7 +141,11 @@ class TrainConfig:
 
     @property
     def task(self) -> FunnelTask:
-        return PENALTY_TASK if self.variant == "penalty" else FunnelTask()
+        if self.variant != "penalty":
+            return FunnelTask()
+        if self.penalty_weight is None:
+            return PENALTY_TASK
+        return dataclasses.replace(PENALTY_TASK, force_penalty_weight=self.penalty_weight)
 
 
 TEST_CONFIG = {
@@ -126,7 +178,7 @@ def build_model(config: TrainConfig) -> tuple[TRPO, BatchedFunnelVecEnv]:
     """The TRPO learner on a batched funnel that starts shallow."""
     env = BatchedFunnelVecEnv(config.num_envs, config.shallow, config.task, seed=config.seed)
     model = TRPO(
-        "MlpPolicy",
+        SpherePolicyNetwork,
         VecMonitor(env),
         learning_rate=config.learning_rate,
         n_steps=config.steps_per_iteration // config.num_envs,
@@ -135,10 +187,7 @@ def build_model(config: TrainConfig) -> tuple[TRPO, BatchedFunnelVecEnv]:
         gae_lambda=config.gae_lambda,
         n_critic_updates=config.n_critic_updates,
         target_kl=config.target_kl,
-        policy_kwargs={
-            "net_arch": {"pi": [32, 32], "vf": [32, 32]},
-            "activation_fn": torch.nn.Tanh,
-        },
+        policy_kwargs={"frame": config.frame, "action_bound": config.task.action_bound},
         seed=config.seed,
         device="cpu",
         verbose=0,
@@ -150,13 +199,9 @@ def build_model(config: TrainConfig) -> tuple[TRPO, BatchedFunnelVecEnv]:
 
 def policy_arrays(model: TRPO) -> dict[str, np.ndarray]:
     """The actor's weights under the names of ``models/policy.py`` (torch ``(out, in)``)."""
-    linears = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
-    layers = [*linears, model.policy.action_net]
-    names = weight_names(len(linears))
-    arrays = {}
-    for index, layer in enumerate(layers):
-        arrays[names[2 * index]] = layer.weight.detach().cpu().numpy().astype(np.float32)
-        arrays[names[2 * index + 1]] = layer.bias.detach().cpu().numpy().astype(np.float32)
+    arrays = {
+        name: array.astype(np.float32) for name, array in model.policy.action_net.arrays().items()
+    }
     arrays["log_std"] = model.policy.log_std.detach().cpu().numpy().astype(np.float32)
     return arrays
 
@@ -169,12 +214,17 @@ def policy_metadata(config: TrainConfig, wall_seconds: float) -> dict:
         "name": VARIANTS[config.variant],
         "variant": config.variant,
         "weights": WEIGHTS_FILE,
+        "frame": config.frame,
+        "frame_description": FRAME_DESCRIPTIONS[config.frame],
         "architecture": {
             "observation_size": 6,
-            "hidden_sizes": [32, 32],
-            "activation": "tanh",
             "action_size": 3,
-            "output": "linear: the mean of a diagonal Gaussian (log_std also stored, unused)",
+            "network_inputs": NETWORK_SIZES[config.frame][0],
+            "hidden_sizes": list(HIDDEN_SIZES),
+            "activation": "tanh",
+            "network_outputs": NETWORK_SIZES[config.frame][1],
+            "output": "linear: the mean of a diagonal Gaussian in world axes (log_std also "
+            "stored, unused)",
         },
         "observation": {
             "layout": [
@@ -189,7 +239,7 @@ def policy_metadata(config: TrainConfig, wall_seconds: float) -> dict:
             "scaling": "none: the network reads the observation as is",
         },
         "action_bound": task.action_bound,
-        "action_clipping": "each component to [-bound, bound], then the norm to bound",
+        "action_clipping": ACTION_CLIPPING[config.frame],
         "time_step": task.time_step,
         "sphere_radius": task.sphere_radius,
         "limb_transfer": LIMB_TRANSFER,
@@ -208,6 +258,7 @@ def policy_metadata(config: TrainConfig, wall_seconds: float) -> dict:
             "steps_per_iteration": config.steps_per_iteration,
             "parallel_envs": config.num_envs,
             "seed": config.seed,
+            "frame": config.frame,
             "gamma": config.gamma,
             "gae_lambda": config.gae_lambda,
             "target_kl": config.target_kl,
@@ -271,12 +322,24 @@ def main(argv: list[str] | None = None) -> int:
         help="haptic: the proposed method; penalty: Baseline 2 (force penalty)",
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--frame",
+        choices=FRAMES,
+        default=TrainConfig.frame,
+        help="canonical: equivariant by construction; world: the plain MLP (ablation)",
+    )
+    parser.add_argument(
+        "--penalty-weight",
+        type=float,
+        default=None,
+        help="Baseline 2's force-penalty weight (default: the shipped one)",
+    )
     parser.add_argument("--iterations", type=int, default=TrainConfig.iterations)
     parser.add_argument(
         "--output",
         type=Path,
         default=None,
-        help="policy directory (default models/policies/<name>, or a temporary "
+        help="policy directory (default models/policies/<name>/seed_<seed>, or a temporary "
         "directory with --test)",
     )
     parser.add_argument("--test", action="store_true", help="a tiny run of seconds")
@@ -285,7 +348,13 @@ def main(argv: list[str] | None = None) -> int:
 
     overrides = dict(TEST_CONFIG) if args.test else {"iterations": args.iterations}
     try:
-        config = TrainConfig(variant=args.variant, seed=args.seed, **overrides)
+        config = TrainConfig(
+            variant=args.variant,
+            seed=args.seed,
+            frame=args.frame,
+            penalty_weight=args.penalty_weight,
+            **overrides,
+        )
     except ValueError as error:
         parser.error(str(error))
     if args.output is not None:
@@ -293,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.test:
         directory = Path(tempfile.mkdtemp(prefix=f"clothnav_{VARIANTS[args.variant]}_"))
     else:
-        directory = policy_directory(VARIANTS[args.variant])
+        directory = policy_directory(VARIANTS[args.variant], args.seed)
     summary = train(config, directory, progress_bar=not args.no_progress)
     print(json.dumps(summary))
     return 0
