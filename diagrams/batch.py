@@ -75,6 +75,8 @@ class TrialSpec:
     this trial (a sweep of it). `scenario_text` is a YAML override passed to
     `load_scenario` (e.g. a shorter control phase for quick checks); the swept field is
     applied on top of it.
+    `policy_seed` is the training seed of the sphere policy; None for the linear controller,
+    which has none.
     """
 
     task: str
@@ -85,6 +87,7 @@ class TrialSpec:
     scenario_text: str = ""
     sweep_field: str = ""
     sweep_value: float | int | bool | str | None = None
+    policy_seed: int | None = None
 
     @property
     def key(self) -> str:
@@ -96,6 +99,8 @@ class TrialSpec:
         )
         if self.sweep_field:
             key += f"/{self.sweep_field}={self.sweep_value!r}"
+        if self.policy_seed is not None:
+            key += f"/policy_seed={self.policy_seed}"
         if self.scenario_text:
             key += f"/override={zlib.crc32(self.scenario_text.encode()):08x}"
         return key
@@ -122,14 +127,19 @@ def make_specs(
     scenario_text: str = "",
     sweep_field: str = "",
     sweep_values: Sequence = (None,),
+    policy_seeds: Sequence[int] = (0,),
 ) -> list[TrialSpec]:
-    """Every (trial index, task, controller, friction, swept value) combination, trial
-    index outermost so that a partly finished batch covers all cells evenly. The same
-    trial index has the same seed at every friction and swept value (a paired sweep)."""
+    """Every (trial index, task, controller, friction, swept value, policy seed)
+    combination, trial index outermost so that a partly finished batch covers all cells
+    evenly. The same trial index has the same seed at every friction and swept value (a
+    paired sweep) and policy seed; the linear controller, which has no policy, runs once per
+    cell."""
     if trials < 1:
         raise BatchError(f"the number of trials must be >= 1, got {trials}")
     if not tasks or not controllers or not frictions or not sweep_values:
         raise BatchError("tasks, controllers and frictions must each name at least one value")
+    if not policy_seeds or any(policy_seed < 0 for policy_seed in policy_seeds):
+        raise BatchError(f"policy seeds must be >= 0 and at least one, got {list(policy_seeds)}")
     if sweep_field and (sweep_field == FRICTION_FIELD or any(f is not None for f in frictions)):
         raise BatchError(f"sweep {FRICTION_FIELD} through the frictions, not a second field")
     for name, values in (
@@ -137,6 +147,7 @@ def make_specs(
         ("controller", controllers),
         ("friction", frictions),
         ("swept value", sweep_values),
+        ("policy seed", policy_seeds),
     ):
         if len({repr(value) for value in values}) != len(values):
             raise BatchError(f"repeated {name} in {list(values)}")
@@ -150,12 +161,14 @@ def make_specs(
             scenario_text,
             sweep_field,
             value if sweep_field else None,
+            policy_seed,
         )
         for index in range(trials)
         for task in tasks
         for controller in controllers
         for friction in frictions
         for value in sweep_values
+        for policy_seed in ([None] if controller == "linear" else policy_seeds)
     ]
 
 
@@ -249,6 +262,7 @@ def spec_scenario(spec: TrialSpec):
         spec.task,
         controller=spec.controller,
         seed=spec.seed,
+        policy_seed=spec.policy_seed,
         scenario_text=spec_scenario_text(spec),
     )
     if spec.friction is not None:
@@ -281,6 +295,7 @@ def spec_fields(spec: TrialSpec) -> dict:
         "controller": spec.controller,
         "trial_index": spec.trial_index,
         "seed": spec.seed,
+        "policy_seed": spec.policy_seed,
         "friction": spec.friction,
         **(
             {"sweep_field": spec.sweep_field, "sweep_value": spec.sweep_value}

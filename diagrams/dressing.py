@@ -385,7 +385,9 @@ def _add_controller(
     if scenario.controller == "linear":
         controller = LinearController(num_sensors, control.linear_speed, control.time_step)
     else:
-        policy = SpherePolicy.load(policy_directory(POLICIES[scenario.controller]))
+        policy = SpherePolicy.load(
+            policy_directory(POLICIES[scenario.controller], scenario.policy_seed)
+        )
         controller = HapticSpherePolicy(policy, num_sensors, control.length_scale)
     return builder.AddNamedSystem(f"{scenario.controller}_controller", controller)
 

@@ -112,6 +112,13 @@ def _names(text: str) -> list[str]:
     return [name.strip() for name in text.split(",") if name.strip()]
 
 
+def _seeds(text: str) -> list[int]:
+    try:
+        return [int(item) for item in text.split(",")]
+    except ValueError:
+        raise BatchError(f"bad --policy-seeds {text!r}: give seeds like 0,1,2") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -121,6 +128,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument(
         "--controllers", default="haptic,linear,penalty", help="comma-separated (default: all)"
+    )
+    parser.add_argument(
+        "--policy-seeds",
+        default="0",
+        help="comma-separated training seeds of the sphere policies (default: 0)",
     )
     parser.add_argument("--trials", type=int, help="trials per cell (default: 100; sweep: 25)")
     parser.add_argument("--workers", type=int, default=2, help="trials in parallel (default: 2)")
@@ -165,6 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     trials = args.trials if args.trials is not None else (SWEEP_TRIALS if sweep else TABLE1_TRIALS)
     sweep_field, sweep_values, frictions = "", [None], [None]
     try:
+        policy_seeds = _seeds(args.policy_seeds)
         if args.sweep is not None:
             sweep_field, sweep_values = parse_sweep(args.sweep)
         elif sweep:
@@ -182,6 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             frictions,
             sweep_field=field_of_spec,
             sweep_values=sweep_values,
+            policy_seeds=policy_seeds,
         )
     except BatchError as error:
         parser.error(str(error))
@@ -210,6 +224,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "controllers": controllers,
         "trials": trials,
         "seed": args.seed,
+        "policy_seeds": policy_seeds,
         "frictions": frictions if sweep_field == FRICTION_FIELD else None,
         "sweep_field": sweep_field or None,
         "sweep_values": (frictions if sweep_field == FRICTION_FIELD else sweep_values)

@@ -13,6 +13,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from models.policy import CONTROLLER_POLICIES, SHIPPED_SEEDS, policy_directory
 from systems.cloth import ClothParams
 from systems.force_binner import DEFAULT_SENSOR_TIME_CONSTANT
 
@@ -142,11 +143,14 @@ class Scenario:
     beyond `(1 + strain_limit)` times its rest length. overforce_ends_trial: a sensed
     force above F_max ends the trial as `overforce` (else it is only recorded; see
     docs/architecture.md, "Tearing and force limits"). sensor: the haptic sensor model.
+    policy_seed: which training seed's sphere policy the `haptic` and `penalty` controllers
+    use (`models/policies/<name>/seed_<policy_seed>/`).
     """
 
     task: str = ""
     controller: str = "haptic"
     seed: int = 0
+    policy_seed: int = 0
     limb: LimbConfig = field(default_factory=LimbConfig)
     garment: GarmentConfig = field(default_factory=GarmentConfig)
     cloth: ClothParams = field(default_factory=ClothParams)
@@ -170,12 +174,14 @@ def load_scenario(
     *,
     controller: str | None = None,
     seed: int | None = None,
+    policy_seed: int | None = None,
     scenario_text: str = "",
     scenarios_file: Path = SCENARIOS_FILE,
 ) -> Scenario:
     """The named scenario, then `scenario_text` (YAML, any subset of fields) on top, then
-    `controller` and `seed` when given. Raises ScenarioError for an unknown task or
-    controller, or an override that does not parse."""
+    `controller`, `seed` and `policy_seed` when given. Raises ScenarioError for an unknown
+    task or controller, a policy seed without a trained policy, or an override that does not
+    parse."""
     tasks = known_tasks(scenarios_file)
     if task not in tasks:
         raise ScenarioError(f"unknown task {task!r}; known tasks: {', '.join(tasks)}")
@@ -189,6 +195,8 @@ def load_scenario(
         scenario.controller = controller
     if seed is not None:
         scenario.seed = seed
+    if policy_seed is not None:
+        scenario.policy_seed = policy_seed
     if scenario.controller not in CONTROLLERS:
         raise ScenarioError(
             f"unknown controller {scenario.controller!r}; known: {', '.join(CONTROLLERS)}"
@@ -203,6 +211,13 @@ def load_scenario(
             f"sensor time_constant [s] and noise [-] must be >= 0, got "
             f"{scenario.sensor.time_constant}, {scenario.sensor.noise}"
         )
+    if scenario.controller in CONTROLLER_POLICIES:
+        name, policy_seed = CONTROLLER_POLICIES[scenario.controller], scenario.policy_seed
+        if policy_seed < 0 or not policy_directory(name, policy_seed).is_dir():
+            raise ScenarioError(
+                f"policy_seed {policy_seed}: no trained {name} policy for it; shipped seeds: "
+                f"{', '.join(map(str, SHIPPED_SEEDS))}"
+            )
     return scenario
 
 

@@ -6,6 +6,13 @@
 # settled garments peak at 0.04-0.3 near their pins). F_max: no task sets `f_max`, so every
 # trial uses its garment's own F_max from the probe test (diagrams/probe.py, cached by
 # diagrams/calibrate.py; the tasks' values with their spread are in results/f_max/).
+#
+# `control.linear_speed` [m/s]: Baseline 1 (the linear controller) moves at the proposed
+# controller's top speed on the same task. HapticSpherePolicy returns `length_scale` times the
+# sphere policy's velocity, whose norm is at most the policy's `action_bound` of 1 funnel m/s
+# (models/policies/*/seed_*/policy.yaml), so that top speed is `length_scale` x 1 m/s. Reason:
+# the paper's times to completion of the two are nearly equal (tube 4.43 and 4.32 s, jacket
+# 6.30 and 6.42 s), so Baseline 1 is not a faster or slower mover but a force-blind one.
 
 _base: &base
   controller: haptic
@@ -53,7 +60,7 @@ tube:
     start_offset: 0.15
     lookahead: 0.2
     length_scale: 0.4
-    linear_speed: 0.2
+    linear_speed: 0.4  # length_scale x 1 m/s
 
 # An arm in front of a jacket hanging from its shoulders enters through the front opening
 # and goes out of the right sleeve; every joint drawn uniformly in +-0.15 rad (a 17 degree
@@ -79,7 +86,7 @@ jacket:
   control:
     <<: *control
     length_scale: 0.2
-    linear_speed: 0.2
+    linear_speed: 0.2  # length_scale x 1 m/s
 
 # A leg above shorts pinned open at four arcs of the waistband: the toe goes in at the
 # waistband and out of the right leg; hip translation drawn in +-0.03 m and every joint in
@@ -100,7 +107,7 @@ shorts:
   control:
     <<: *control
     length_scale: 0.2
-    linear_speed: 0.2
+    linear_speed: 0.2  # length_scale x 1 m/s
 
 # An arm starting inside a T-shirt pinned at its right shoulder (shoulder below the hem,
 # forearm and hand inside the body) goes up through the body and out of the right sleeve,
@@ -125,7 +132,7 @@ tshirt:
   control:
     <<: *control
     length_scale: 0.15  # hand radius 0.03 m / funnel sphere radius 0.2 m
-    linear_speed: 0.2
+    linear_speed: 0.15  # length_scale x 1 m/s
 
 # The upper body of the paper's conclusion (torso, head, two arms) reaches with its right
 # hand forward through a cloth tube held horizontally in front of it, pinned at both rings.
@@ -146,4 +153,4 @@ upper_body:
   control:
     <<: *control
     length_scale: 0.2
-    linear_speed: 0.2
+    linear_speed: 0.2  # length_scale x 1 m/s

@@ -59,6 +59,8 @@ class TrialResult:
     task: str
     controller: str
     seed: int
+    # The training seed of the sphere policy; None for the linear controller (no policy).
+    policy_seed: int | None
     success: bool
     time_to_completion: float | None
     failure: str | None
@@ -161,6 +163,7 @@ def run_trial(
         task=scenario.task,
         controller=scenario.controller,
         seed=scenario.seed,
+        policy_seed=scenario.policy_seed if scenario.controller != "linear" else None,
         success=bool(success),
         time_to_completion=outcome.time_to_completion if success else None,
         failure=None if success else failure,

@@ -37,6 +37,8 @@ FORMAT_VERSION = 2
 POLICY_FILE = "policy.yaml"
 SHIPPED_POLICIES = ("haptic_sphere", "force_penalty")
 SHIPPED_SEEDS = (0, 1, 2)
+# The shipped policy of each dressing controller that uses one.
+CONTROLLER_POLICIES = {"haptic": "haptic_sphere", "penalty": "force_penalty"}
 FRAMES = ("canonical", "world")
 # (network inputs, network outputs) per frame.
 NETWORK_SIZES = {"canonical": (3, 2), "world": (6, 3)}

@@ -1,7 +1,7 @@
 """Train the haptic-sphere policy on the analytic funnel with TRPO and export it.
 
-    python training/train.py --seed 1             # proposed -> models/policies/haptic_sphere/seed_1
-    python training/train.py --variant penalty    # Baseline 2 -> models/policies/force_penalty/seed_0
+    python training/train.py --seed 1             # proposed -> .../haptic_sphere/seed_1
+    python training/train.py --variant penalty    # Baseline 2 -> .../force_penalty/seed_0
     python training/train.py --frame world        # the plain world-frame MLP (ablation)
     python training/train.py --test               # a run of seconds, into a temporary directory
 

@@ -21,6 +21,7 @@ from diagrams.batch import (
     run_batch,
     run_guarded,
     spec_scenario_text,
+    spec_fields,
     trial_seed,
 )
 from diagrams.evaluate import evaluate, main
@@ -58,6 +59,25 @@ def test_trial_seeds_pair_controllers_and_differ_between_trials():
     assert trial_seed(1, "tube", 0) != trial_seed(0, "tube", 0)
     with pytest.raises(BatchError, match=">= 0"):
         trial_seed(-1, "tube", 0)
+
+
+def test_policy_seeds_multiply_the_policy_controllers_only():
+    dut = make_specs(["tube"], ["haptic", "linear", "penalty"], 2, seed=0, policy_seeds=[0, 2])
+    per_trial = [(s.controller, s.policy_seed) for s in dut if s.trial_index == 0]
+    assert per_trial == [
+        ("haptic", 0),
+        ("haptic", 2),
+        ("linear", None),
+        ("penalty", 0),
+        ("penalty", 2),
+    ]
+    assert len({spec.key for spec in dut}) == len(dut) == 10
+    assert all(("policy_seed=" in s.key) == (s.controller != "linear") for s in dut)
+    assert [spec_fields(s)["policy_seed"] for s in dut] == [s.policy_seed for s in dut]
+    with pytest.raises(BatchError, match="repeated policy seed"):
+        make_specs(["tube"], ["haptic"], 1, seed=0, policy_seeds=[1, 1])
+    with pytest.raises(BatchError, match="policy seeds"):
+        make_specs(["tube"], ["haptic"], 1, seed=0, policy_seeds=[-1])
 
 
 def test_frictions_parse_lists_and_ranges():
@@ -232,6 +252,7 @@ def test_ray_backend_gives_the_local_records(tmp_path):
         (["--sweep", "control.linear_speed=fast"], "control.linear_speed='fast'"),
         (["--sweep", "linear_speed"], "bad sweep"),
         (["--sweep", "cloth.friction=0.1", "--frictions", "0.2"], "not both"),
+        (["--policy-seeds", "0,one"], "bad --policy-seeds"),
     ],
 )
 def test_cli_rejects_bad_arguments_with_a_message(argv, message, capsys):

@@ -3,6 +3,7 @@
 import pytest
 
 from diagrams.scenarios import Scenario, ScenarioError, known_tasks, load_scenario
+from models.policy import SpherePolicy, policy_directory
 
 PAPER_TASKS = ("tube", "jacket", "shorts", "tshirt")
 
@@ -49,6 +50,24 @@ def test_map_overrides_merge_into_the_scenarios_maps():
 def test_controller_and_seed_arguments_win():
     dut = load_scenario("tube", controller="linear", seed=7, scenario_text="seed: 3")
     assert (dut.controller, dut.seed) == ("linear", 7)
+
+
+def test_policy_seed_picks_a_trained_policy_or_is_refused():
+    assert load_scenario("tube").policy_seed == 0
+    assert load_scenario("tube", policy_seed=2, scenario_text="policy_seed: 1").policy_seed == 2
+    for bad in (3, -1):
+        with pytest.raises(ScenarioError, match=f"policy_seed {bad}: no trained haptic_sphere"):
+            load_scenario("tube", policy_seed=bad)
+    assert load_scenario("tube", controller="linear", policy_seed=9).policy_seed == 9
+
+
+def test_linear_speed_is_the_policys_top_speed_on_the_limb():
+    # HapticSpherePolicy multiplies the policy's velocity (norm <= action_bound funnel m/s)
+    # by length_scale; Baseline 1 moves at that bound.
+    action_bound = SpherePolicy.load(policy_directory("haptic_sphere")).action_bound
+    for task in known_tasks():
+        control = load_scenario(task).control
+        assert control.linear_speed == pytest.approx(action_bound * control.length_scale), task
 
 
 def test_unknown_task_lists_the_known_ones():

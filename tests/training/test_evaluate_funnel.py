@@ -4,10 +4,12 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
-from models.policy import SpherePolicy, policy_directory
-from training.evaluate_funnel import blind_controller, evaluate_policy, main, run_episodes
+from models.policy import SHIPPED_SEEDS, SpherePolicy, policy_directory, weight_names
+from training.evaluate_funnel import ACCEPTANCE, blind_controller, main, run_episodes
 from training.funnel_env import WIDE_FUNNEL, FunnelTask, geometry_rows, straight_path_blocked
+from training.train import TrainConfig, policy_metadata
 
 TASK = FunnelTask()
 Z = np.array([[0.0, 0.0, 1.0]])
@@ -54,9 +56,56 @@ def test_evaluation_cli_reports_a_bad_policy_directory(tmp_path, capsys):
     assert "no policy.yaml" in capsys.readouterr().err
 
 
-def test_shipped_haptic_policy_meets_the_funnel_acceptance():
-    result = evaluate_policy(SpherePolicy.load(policy_directory("haptic_sphere")), 1000, 7)
-    assert result["success_rate"] >= 0.99
-    assert result["deep_penetration_rate"] <= 0.01
-    assert result["behind_wall_success_rate"] >= 0.95
+CHECKS = (
+    "zero_input_speed",
+    "median_heading_error_deg",
+    "rotation_error",
+    "success_rate",
+    "deep_penetration_rate",
+    "behind_wall_success_rate",
+)
+
+
+def write_biased_policy(directory):
+    """A world-frame policy that drifts along +x whatever it observes: no symmetry at all."""
+    metadata = policy_metadata(TrainConfig(frame="world"), wall_seconds=0.0)
+    shapes = [(32, 6), (32,), (32, 32), (32,), (3, 32), (3,)]
+    arrays = {
+        name: np.zeros(shape, np.float32)
+        for name, shape in zip(weight_names(2), shapes, strict=True)
+    }
+    arrays["output_bias"] = np.array([0.8, 0.0, 0.0], np.float32)
+    np.savez(directory / "weights.npz", **arrays)
+    (directory / "policy.yaml").write_text(yaml.safe_dump(metadata))
+
+
+def test_acceptance_checks_fail_a_biased_policy(tmp_path, capsys):
+    write_biased_policy(tmp_path)
+    args = ["--policy", str(tmp_path), "--episodes", "100", "--checks", "--json"]
+    assert main(args) == 1
+    result = json.loads(capsys.readouterr().out)
+    assert result["passed"] is False
+    assert set(result["checks"]) == set(CHECKS)
+    for name, check in result["checks"].items():
+        assert check["threshold"] == ACCEPTANCE[name][1]
+        assert check["pass"] is False, name
+    assert result["checks"]["zero_input_speed"]["value"] == pytest.approx(0.8)
+
+
+@pytest.mark.parametrize("seed", SHIPPED_SEEDS)
+def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
+    directory = policy_directory("haptic_sphere", seed)
+    assert main(["--policy", str(directory), "--checks", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert all(check["pass"] for check in result["checks"].values())
     assert result["haptics_blind"]["behind_wall_success_rate"] < 0.5
+
+
+@pytest.mark.parametrize("seed", SHIPPED_SEEDS)
+def test_shipped_penalty_policy_meets_the_checks_that_apply(seed, capsys):
+    directory = policy_directory("force_penalty", seed)
+    main(["--policy", str(directory), "--checks", "--json"])
+    checks = json.loads(capsys.readouterr().out)["checks"]
+    assert checks["behind_wall_success_rate"]["pass"] is None  # required of the proposed only
+    for name in ("zero_input_speed", "median_heading_error_deg", "rotation_error"):
+        assert checks[name]["pass"], name

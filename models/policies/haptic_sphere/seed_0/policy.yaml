@@ -1,15 +1,21 @@
-format_version: 1
+format_version: 2
 name: haptic_sphere
 variant: haptic
 weights: weights.npz
+frame: canonical
+frame_description: e1 = unit target offset (the force's direction at zero offset), e2 = unit part of the
+  force orthogonal to e1 (zero where undefined); the MLP reads (offset.e1, force.e1, force.e2) and returns
+  the velocity along e1 and e2, sign-averaged over e2 and with the output at zero input subtracted (models/policy.py)
 architecture:
   observation_size: 6
+  action_size: 3
+  network_inputs: 3
   hidden_sizes:
   - 32
   - 32
   activation: tanh
-  action_size: 3
-  output: 'linear: the mean of a diagonal Gaussian (log_std also stored, unused)'
+  network_outputs: 2
+  output: 'linear: the mean of a diagonal Gaussian in world axes (log_std also stored, unused)'
 observation:
   layout:
   - target_x - x [m]
@@ -21,7 +27,7 @@ observation:
   force: (d / r) n in the funnel; f / F_max on a limb
   scaling: 'none: the network reads the observation as is'
 action_bound: 1.0
-action_clipping: each component to [-bound, bound], then the norm to bound
+action_clipping: the norm to bound
 time_step: 0.1
 sphere_radius: 0.2
 limb_transfer: 'act() works in funnel units (sphere radius 0.2 m, velocities in funnel m/s). On a limb
@@ -62,13 +68,14 @@ training:
   steps_per_iteration: 4000
   parallel_envs: 100
   seed: 0
+  frame: canonical
   gamma: 0.99
   gae_lambda: 0.95
   target_kl: 0.01
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 197.1
+  wall_seconds: 559.5
   torch_threads: 1
 library_versions:
   python: 3.11.7
@@ -86,14 +93,16 @@ funnel_evaluation:
     throat_radius: 0.3
     mouth_radius: 1.0
     length: 1.0
-  success_rate: 0.999
-  deep_penetration_rate: 0.001
+  success_rate: 1.0
+  deep_penetration_rate: 0.0
   timeout_rate: 0.0
-  mean_steps_to_target: 5.293293293293293
-  mean_time_to_target: 0.5293293293293293
-  mean_speed: 0.9918238120705556
-  mean_peak_force: 0.1807522177696228
-  behind_wall_success_rate: 0.9965753424657534
+  mean_steps_to_target: 4.734
+  mean_time_to_target: 0.47340000000000004
+  mean_speed: 0.9992273731449826
+  mean_peak_force: 0.20731531083583832
+  mean_force: 0.07379382876981434
+  behind_wall_success_rate: 1.0
+  behind_wall_mean_force: 0.21215602267041528
   behind_wall_share: 0.292
   haptics_blind:
     success_rate: 0.71
@@ -103,4 +112,6 @@ funnel_evaluation:
     mean_time_to_target: 0.4142253521126761
     mean_speed: 1.0
     mean_peak_force: 0.27882489562034607
+    mean_force: 0.17934131371916628
     behind_wall_success_rate: 0.00684931506849315
+    behind_wall_mean_force: 0.5244577220620876
