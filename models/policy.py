@@ -36,7 +36,7 @@ import yaml
 FORMAT_VERSION = 2
 POLICY_FILE = "policy.yaml"
 SHIPPED_POLICIES = ("haptic_sphere", "force_penalty")
-SHIPPED_SEEDS = (0, 1, 2)
+SHIPPED_SEEDS = (0,)
 # The shipped policy of each dressing controller that uses one.
 CONTROLLER_POLICIES = {"haptic": "haptic_sphere", "penalty": "force_penalty"}
 FRAMES = ("canonical", "world")

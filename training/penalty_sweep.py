@@ -9,7 +9,9 @@ Each weight trains one Baseline 2 policy (``training/train.py``'s budget and fra
 (``training/evaluate_funnel.py``, 1,000 episodes, seed 7); so is the proposed policy given as
 ``--reference``. The weight is picked by the rule in ``training/train.py``'s docstring
 (:func:`choose_weight`). Writes ``sweep.json``, ``sweep.csv`` and ``sweep.png`` into
-``--output``.
+``--output``. A weight whose policy is already in ``--policies`` is evaluated, not trained
+again. ``--stop-at-choice`` ends the sweep at the first weight (in increasing order) that meets
+the rule: by the rule, no larger weight can be chosen.
 """
 
 from __future__ import annotations
@@ -44,16 +46,22 @@ COLUMNS = (
 )
 
 
+def meets_rule(row: dict, reference_force: float) -> bool:
+    """Success at least MIN_SUCCESS, behind-wall mean force at most MAX_FORCE_RATIO of the
+    proposed policy's ``reference_force``."""
+    return (
+        row["success_rate"] >= MIN_SUCCESS
+        and row["behind_wall_mean_force"] <= MAX_FORCE_RATIO * reference_force
+    )
+
+
 def choose_weight(rows: list[dict], reference_force: float) -> tuple[float | None, str]:
     """The smallest weight with success >= MIN_SUCCESS and a behind-wall mean force at most
     MAX_FORCE_RATIO of ``reference_force``; else the largest weight with that success; else
     None. The reason says which."""
     rows = sorted(rows, key=lambda row: row["weight"])
     for row in rows:
-        if (
-            row["success_rate"] >= MIN_SUCCESS
-            and row["behind_wall_mean_force"] <= MAX_FORCE_RATIO * reference_force
-        ):
+        if meets_rule(row, reference_force):
             return row["weight"], (
                 f"smallest weight with funnel success {row['success_rate']:.3f} >= "
                 f"{MIN_SUCCESS} and behind-wall mean force {row['behind_wall_mean_force']:.4f}"
@@ -123,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reference", type=Path, required=True, help="proposed policy")
     parser.add_argument("--policies", type=Path, required=True, help="where to train into")
     parser.add_argument("--output", type=Path, default=Path("results/penalty_weight"))
+    parser.add_argument(
+        "--stop-at-choice", action="store_true", help="stop at the first weight the rule picks"
+    )
     args = parser.parse_args(argv)
     try:
         weights = sorted(float(w) for w in args.weights.split(","))
@@ -136,12 +147,26 @@ def main(argv: list[str] | None = None) -> int:
     reference_force = reference["behind_wall_mean_force"]
     rows = []
     for weight in weights:
-        config = TrainConfig(
-            variant="penalty", penalty_weight=weight, seed=args.seed, iterations=args.iterations
-        )
-        summary = train(config, args.policies / f"weight_{weight:g}", progress_bar=False)
-        rows.append(row_of(weight, summary, reference_force, summary["training_wall_seconds"]))
+        directory = args.policies / f"weight_{weight:g}"
+        if (directory / "policy.yaml").is_file():
+            policy = SpherePolicy.load(directory)
+            task = policy.metadata["task"]
+            if task["force_penalty_weight"] != weight or policy.metadata["training"]["seed"] != (
+                args.seed
+            ):
+                parser.error(f"{directory} holds another weight or seed")
+            summary = evaluate_policy(policy, config.evaluation_episodes, config.evaluation_seed)
+            seconds = policy.metadata["training"]["wall_seconds"]
+        else:
+            config = TrainConfig(
+                variant="penalty", penalty_weight=weight, seed=args.seed, iterations=args.iterations
+            )
+            summary = train(config, directory, progress_bar=False)
+            seconds = summary["training_wall_seconds"]
+        rows.append(row_of(weight, summary, reference_force, seconds))
         print(json.dumps(rows[-1]), flush=True)
+        if args.stop_at_choice and meets_rule(rows[-1], reference_force):
+            break
     chosen, reason = choose_weight(rows, reference_force)
     args.output.mkdir(parents=True, exist_ok=True)
     result = {
@@ -149,6 +174,8 @@ def main(argv: list[str] | None = None) -> int:
         "min_success": MIN_SUCCESS,
         "max_force_ratio": MAX_FORCE_RATIO,
         "training_seed": args.seed,
+        "weights_asked": weights,
+        "stopped_at_choice": len(rows) < len(weights),
         "iterations": args.iterations,
         "reference": {"policy": str(args.reference), **reference},
         "rows": rows,

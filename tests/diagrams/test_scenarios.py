@@ -3,7 +3,7 @@
 import pytest
 
 from diagrams.scenarios import Scenario, ScenarioError, known_tasks, load_scenario
-from models.policy import SpherePolicy, policy_directory
+from models.policy import SHIPPED_SEEDS, SpherePolicy, policy_directory
 
 PAPER_TASKS = ("tube", "jacket", "shorts", "tshirt")
 
@@ -54,8 +54,11 @@ def test_controller_and_seed_arguments_win():
 
 def test_policy_seed_picks_a_trained_policy_or_is_refused():
     assert load_scenario("tube").policy_seed == 0
-    assert load_scenario("tube", policy_seed=2, scenario_text="policy_seed: 1").policy_seed == 2
-    for bad in (3, -1):
+    last = SHIPPED_SEEDS[-1]
+    assert (
+        load_scenario("tube", policy_seed=last, scenario_text="policy_seed: 7").policy_seed == last
+    )
+    for bad in (last + 1, -1):
         with pytest.raises(ScenarioError, match=f"policy_seed {bad}: no trained haptic_sphere"):
             load_scenario("tube", policy_seed=bad)
     assert load_scenario("tube", controller="linear", policy_seed=9).policy_seed == 9

@@ -1,7 +1,10 @@
-format_version: 1
+format_version: 2
 name: force_penalty
 variant: penalty
 weights: weights.npz
+frame: world
+frame_description: the MLP reads the observation and returns the velocity in world axes (the Baseline
+  2 of before issue 11, kept until its retraining lands)
 architecture:
   observation_size: 6
   hidden_sizes:
@@ -10,6 +13,8 @@ architecture:
   activation: tanh
   action_size: 3
   output: 'linear: the mean of a diagonal Gaussian (log_std also stored, unused)'
+  network_inputs: 6
+  network_outputs: 3
 observation:
   layout:
   - target_x - x [m]
