@@ -20,8 +20,8 @@ from diagrams.batch import (
     parse_sweep,
     run_batch,
     run_guarded,
-    spec_scenario_text,
     spec_fields,
+    spec_scenario_text,
     trial_seed,
 )
 from diagrams.evaluate import evaluate, main
