@@ -58,8 +58,10 @@ SENSOR_NOISE_STREAM = 0x5E45
 # joint_positions (nq) [m, rad]; sensor_positions (3S) [m], row 0 leading;
 # haptic_forces (3S) [-], force on each sensor / F_max; sensed_forces (3S) [-], what the
 # sensors report of it (`HapticSensorModel`, read by the policy); leading_target (3) [m];
-# guide_curve (3M) [m]; vertex_positions (3N) [m]; max_edge_strain (1) [-];
-# cloth_status (1) (0 ok); trial_outcome (AbstractValue of `TrialOutcome`);
+# guide_curve (3M) [m]; path_progress (3) [m], the guide path's progress, length and
+# the hand's distance from the progress point;
+# vertex_positions (3N) [m]; max_edge_strain (1) [-]; cloth_status (1) (0 ok);
+# trial_outcome (AbstractValue of `TrialOutcome`);
 # sensor_velocities (3S) [m/s], the velocities the IK is given (not with the
 # `sensor_velocities` input, which is then the IK's own input).
 # `velocity_input` of MakeDressingDiagram -> the exported input port: `leading_velocity`
@@ -534,6 +536,7 @@ def MakeDressingDiagram(
         "sensed_forces": sensed_forces,
         "leading_target": guide.get_leading_target_output_port(),
         "guide_curve": guide.get_guide_curve_output_port(),
+        "path_progress": guide.get_path_progress_output_port(),
         "vertex_positions": cloth.get_vertex_positions_output_port(),
         "max_edge_strain": cloth.get_max_edge_strain_output_port(),
         "cloth_status": cloth.get_cloth_status_output_port(),

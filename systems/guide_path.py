@@ -114,7 +114,8 @@ class GuidePath(LeafSystem):
     `sensor_positions` (3S) [m] (row 0, the leading sensor, is the hand).
     Output ports: `leading_target` (3) [m]; `guide_curve` (3M) [m], M =
     `num_curve_samples` points equally spaced in arc length along the current spline
-    (for drawing).
+    (for drawing); `path_progress` (3) [m]: the progress `s`, the spline's length, and the
+    hand's distance from the path point at `s`.
 
     Give exactly one of `route_loops` (vertex index arrays, in route order: the spline is
     recomputed from the moving cloth) or `fixed_points` ((P >= 2, 3) [m]: a spline through
@@ -204,6 +205,9 @@ class GuidePath(LeafSystem):
         self._guide_curve_port = self.DeclareVectorOutputPort(
             name="guide_curve", size=3 * self._num_curve_samples, calc=self._calc_guide_curve
         )
+        self._path_progress_port = self.DeclareVectorOutputPort(
+            name="path_progress", size=3, calc=self._calc_path_progress
+        )
 
     def get_vertex_positions_input_port(self):
         return self._vertex_positions_port
@@ -216,6 +220,9 @@ class GuidePath(LeafSystem):
 
     def get_guide_curve_output_port(self):
         return self._guide_curve_port
+
+    def get_path_progress_output_port(self):
+        return self._path_progress_port
 
     def _hand(self, context) -> np.ndarray:
         return self._sensor_positions_port.Eval(context)[:3]
@@ -261,3 +268,9 @@ class GuidePath(LeafSystem):
         even = np.linspace(0.0, lengths[-1], self._num_curve_samples)
         samples = np.column_stack([np.interp(even, lengths, curve[:, k]) for k in range(3)])
         output.SetFromVector(samples.ravel())
+
+    def _calc_path_progress(self, context, output):
+        progress = context.get_discrete_state(self._state_index).value()[0]
+        curve, lengths = self._curve_cache.Eval(context)
+        offset = self._hand(context) - point_at_arc_length(curve, lengths, progress)
+        output.SetFromVector([min(progress, lengths[-1]), lengths[-1], np.linalg.norm(offset)])

@@ -78,11 +78,17 @@ def test_fixed_straight_path_target_advances_ahead_of_a_following_hand():
         step = target - hand
         return hand + step * min(1.0, 0.003 / max(np.linalg.norm(step), 1e-12))
 
-    targets, _ = drive(dut, follow, np.zeros(3))
+    targets, context = drive(dut, follow, np.zeros(3))
     np.testing.assert_allclose(targets[:, 1:], 0.0, atol=1e-12)
     assert np.all(np.diff(targets[:, 0]) >= -1e-12), "the target only moves forward"
     assert targets[0, 0] == pytest.approx(0.1)
     assert targets[-1, 0] > 0.5
+    progress, length, offset = dut.get_path_progress_output_port().Eval(context)
+    assert length == pytest.approx(1.0)
+    # The progress point waits for the hand within advance_radius (plus one step).
+    assert 0 < offset < 0.1 + 0.011
+    # The target runs `lookahead` ahead of the progress point.
+    assert targets[-1, 0] == pytest.approx(progress + 0.1, abs=0.011)
 
 
 def test_target_waits_for_a_stuck_hand():
