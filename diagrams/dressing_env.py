@@ -101,6 +101,8 @@ from systems.trial_monitor import TrialOutcome
 ENV_ID = "clothnav/Dressing-v0"
 ACTION_MODES = tuple(VELOCITY_INPUTS)
 OBSERVATION_MODES = ("funnel", "full")
+# The dressing Diagram's name inside the env's Diagram.
+DRESSING_SUBSYSTEM = "dressing"
 # The policy whose funnel task sets the action bound and the reward's constants.
 REFERENCE_POLICY = "haptic_sphere"
 # A velocity already clipped to the ball may be an ulp longer than the bound when its norm
@@ -190,13 +192,14 @@ class DressingObservation(LeafSystem):
 def MakeDressingEnvDiagram(
     scenario: Scenario, action_mode: str, observation_mode: str, meshcat=None
 ) -> tuple[Diagram, DressingHandles]:
-    """The dressing Diagram with its velocity input for `action_mode` and a
-    DressingObservation, in one Diagram that exports the action input (the dressing
-    Diagram's `leading_velocity` or `sensor_velocities`), `observation`, and the dressing
-    Diagram's `path_progress`, `haptic_forces` and `trial_outcome`."""
+    """The dressing Diagram (named `DRESSING_SUBSYSTEM`) with its velocity input for
+    `action_mode` and a DressingObservation, in one Diagram that exports the action input
+    (the dressing Diagram's `leading_velocity` or `sensor_velocities`), `observation`, and
+    the dressing Diagram's `path_progress`, `haptic_forces` and `trial_outcome`."""
     builder = DiagramBuilder()
     dressing, handles = MakeDressingDiagram(scenario, meshcat, velocity_input=action_mode)
-    builder.AddSystem(dressing)
+    name = dressing.get_name()
+    builder.AddNamedSystem(DRESSING_SUBSYSTEM, dressing)
     observation = builder.AddNamedSystem(
         "observation",
         DressingObservation(
@@ -220,7 +223,7 @@ def MakeDressingEnvDiagram(
     for name in ("path_progress", "haptic_forces", "trial_outcome"):
         builder.ExportOutput(dressing.GetOutputPort(name), name)
     diagram = builder.Build()
-    diagram.set_name(f"{dressing.get_name()}_env")
+    diagram.set_name(f"{name}_env")
     return diagram, handles
 
 
@@ -357,7 +360,8 @@ class DressingEnv(DrakeGymEnv):
         self._next_scenario = dataclasses.replace(scenario, seed=trial_seed)
         # The base reset builds the simulator from `_make_simulator` and runs
         # `_run_to_control_start`; it re-seeds `np_random` with the same `seed`.
-        return super().reset(seed=seed)
+        self._observation, info = super().reset(seed=seed)
+        return self._observation, info
 
     def _make_simulator(self, generator) -> Simulator:
         # The trial seed, not Drake's `generator`, draws the initial condition.
@@ -374,11 +378,10 @@ class DressingEnv(DrakeGymEnv):
         return simulator
 
     def _run_to_control_start(self, simulator, context, seed) -> None:
-        # Stop half a control step before the first control update, so that every update
-        # at a step's time falls inside that step's AdvanceTo, however it rounds.
         simulator.Initialize()
         timing = self._episode.scenario.timing
-        simulator.AdvanceTo(timing.settle + timing.interpolation - 0.5 * self._control_step)
+        self._step_index = round((timing.settle + timing.interpolation) / self._control_step)
+        simulator.AdvanceTo(self._step_index * self._control_step)
 
     def step(self, action):
         """Advance one control step with `action` (module docstring)."""
@@ -389,13 +392,17 @@ class DressingEnv(DrakeGymEnv):
         )
         context = self.simulator.get_context()
         self.action_port.FixValue(context, velocities.ravel())
-        previous = self.observation_port.Eval(context)
+        # Each step ends exactly at the next control update's time, `k * time_step` as Drake
+        # computes periodic event times: that update, which reads this step's action, runs
+        # at the start of the next AdvanceTo, and what is evaluated here at the same time
+        # stays cached for it.
+        self._step_index += 1
         try:
-            status = self.simulator.AdvanceTo(context.get_time() + self._control_step)
+            status = self.simulator.AdvanceTo(self._step_index * self._control_step)
         except Exception as error:  # noqa: BLE001 - a failing system ends the episode, as a trial
             self._episode.message = f"{type(error).__name__}: {error}"
-            return previous, 0.0, False, True, self._info(self.simulator)
-        observation = self.observation_port.Eval(context)
+            return self._observation, 0.0, False, True, self._info(self.simulator)
+        observation = self._observation = self.observation_port.Eval(context)
         reward = self.reward(self.simulator.get_system(), context)
         stopped = status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
         timeout = stopped and self._outcome(context).failure == "timeout"

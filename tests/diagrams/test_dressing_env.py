@@ -14,6 +14,7 @@ from diagrams.dressing_env import DressingEnv, clip_rows
 from diagrams.scenarios import ScenarioError, load_scenario
 from diagrams.trial import run_trial
 from models.policy import SpherePolicy, clip_velocity, policy_directory
+from systems.haptic_policy import clamp_to_unit_magnitude
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SHORT = "timing: {settle: 0.2, interpolation: 0.2, control: 0.6}"
@@ -118,18 +119,31 @@ def test_the_shipped_policy_on_the_leading_sensor_reproduces_the_trial():
     assert info["max_normalized_force"] == trial.max_normalized_force
 
 
+def policy_batch(observation: dict, length_scale: float) -> np.ndarray:
+    """The controller's observation rows (S, 6), rebuilt from a `full` observation."""
+    offsets = np.zeros_like(observation["sensor_offsets"])
+    offsets[0] = -observation["sensor_offsets"][0]
+    return np.hstack(
+        [offsets / length_scale, clamp_to_unit_magnitude(observation["haptic_forces"])]
+    )
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("task", ["jacket", "tshirt"])
 def test_the_shipped_policy_on_the_leading_sensor_of_an_arm_reproduces_the_trial(task):
-    # 16 sensors: the trailing ones keep the shipped policy inside the Diagram.
+    # 16 sensors: the trailing ones keep the shipped policy inside the Diagram. The agent
+    # asks the policy for all 16 rows, as the controller does, and keeps row 0: a row's
+    # action differs in the last bits between a batch of 1 and of 16 (numpy's matmul), and
+    # such a difference is enough to change a trial's outcome.
     seed = 1
     trial = run_trial(load_scenario(task, seed=seed))
     policy = SpherePolicy.load(policy_directory("haptic_sphere"))
-    dut = DressingEnv(task=task)
+    dut = DressingEnv(task=task, observation_mode="full")
     observation, _ = dut.reset(seed=seed)
+    length_scale = dut.scenario.control.length_scale
     terminated = truncated = False
     while not (terminated or truncated):
-        action = policy.act(observation[None])[0]
+        action = policy.act(policy_batch(observation, length_scale))[0]
         observation, _, terminated, truncated, info = dut.step(action)
     assert (info["success"], info["failure"]) == (trial.success, trial.failure)
     assert info["time_to_completion"] == trial.time_to_completion
