@@ -42,13 +42,14 @@ Reward per step (funnel units, so that one scale holds for the funnel and the cl
 - force term: `-force_penalty_weight * step_cost_scale * max(0, (m - 1/2) / (1/2))`, m the
   largest sensor force / F_max: zero up to half F_max and, at the tear threshold F_max,
   as costly as one more funnel metre to go (`force_penalty_weight` = 1);
-- `-deep_penetration_penalty` (10) when the cloth tears, `+success_bonus` (5) on success
-  (the funnel's, from `policy.yaml`).
+- `-deep_penetration_penalty` (10) on a tear (`torn` or `overforce`), `+success_bonus` (5)
+  on success (the funnel's, from `policy.yaml`).
 
-Episode end: `terminated` on success, a tear (`torn`) or an unstable cloth; `truncated`
-when the control time (`timing.control`) is over (`timeout`), or when a system raised
-(`error`, the message in `info["message"]`). `info["failure"]` is the failure label
-(None while running and on success); `info` also holds `success`, `time` [s],
+Episode end: `terminated` on success, a tear (`torn`, or `overforce`: a sensor's force past
+F_max where that ends a trial) or an unstable cloth; `truncated` when the control time
+(`timing.control`) is over (`timeout`, or `stalled` when the limb had stopped moving), or
+when a system raised (`error`, the message in `info["message"]`). `info["failure"]` is
+the failure label (None while running and on success); `info` also holds `success`, `time` [s],
 `time_to_completion` [s] and `max_normalized_force` [-] as in a trial record; `reset`'s
 info holds the `seed`, `friction` and `initial_condition` of the episode.
 
@@ -103,6 +104,10 @@ ACTION_MODES = tuple(VELOCITY_INPUTS)
 OBSERVATION_MODES = ("funnel", "full")
 # The dressing Diagram's name inside the env's Diagram.
 DRESSING_SUBSYSTEM = "dressing"
+# Trial failures that end the control time (truncated), and those that cost the funnel's
+# penalty of a tear (a force past F_max is the funnel's deep penetration).
+TIME_LIMIT_FAILURES = ("timeout", "stalled")
+TEAR_FAILURES = ("torn", "overforce")
 # The policy whose funnel task sets the action bound and the reward's constants.
 REFERENCE_POLICY = "haptic_sphere"
 # A velocity already clipped to the ball may be an ulp longer than the bound when its norm
@@ -405,7 +410,7 @@ class DressingEnv(DrakeGymEnv):
         observation = self._observation = self.observation_port.Eval(context)
         reward = self.reward(self.simulator.get_system(), context)
         stopped = status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
-        timeout = stopped and self._outcome(context).failure == "timeout"
+        timeout = stopped and self._outcome(context).failure in TIME_LIMIT_FAILURES
         return observation, reward, stopped and not timeout, timeout, self._info(self.simulator)
 
     def render(self):
@@ -427,7 +432,7 @@ class DressingEnv(DrakeGymEnv):
         outcome = self._outcome(context)
         if outcome.success:
             reward += self._success_bonus
-        elif outcome.failure == "torn":
+        elif outcome.failure in TEAR_FAILURES:
             reward -= self._tear_penalty
         return float(reward)
 
