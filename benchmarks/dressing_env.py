@@ -60,7 +60,7 @@ def controller_rows(env: DressingEnv) -> np.ndarray:
     context = dressing.GetMyContextFromRoot(env.simulator.get_context())
     return sphere_policy_observations(
         dressing.GetOutputPort("sensor_positions").Eval(context).reshape(-1, 3),
-        dressing.GetOutputPort("haptic_forces").Eval(context).reshape(-1, 3),
+        dressing.GetOutputPort("sensed_forces").Eval(context).reshape(-1, 3),
         dressing.GetOutputPort("leading_target").Eval(context),
         env.scenario.control.length_scale,
     )

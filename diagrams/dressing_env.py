@@ -23,11 +23,12 @@ funnel's action: every component to [-b, b], then the norm to b, with b the ship
 Observation space (`observation_mode`):
 - `"funnel"`: Box (6,), exactly the sphere policy's input for the leading sensor,
   `[(target - x) / length_scale, clamp_to_unit_magnitude(f / F_max)]`: the offset to the
-  guide path's leading target in funnel metres, the sensed force in units of F_max
-  (clamped to norm 1); so a funnel-trained policy runs on the cloth unchanged.
+  guide path's leading target in funnel metres, the sensed force (the Diagram's
+  `sensed_forces`, what the sensor model reports) in units of F_max, clamped to norm 1;
+  so a funnel-trained policy runs on the cloth unchanged.
 - `"full"`: Dict of `joint_positions` (nq,) [m or rad, the plant's order];
   `sensor_offsets` (S, 3) [m], each sensor's position minus the leading target (world
-  frame); `haptic_forces` (S, 3) [-], each sensor's sensed force / F_max (unclamped);
+  frame); `sensed_forces` (S, 3) [-], each sensor's sensed force / F_max (unclamped);
   `path_progress` (3,) [m], the guide path's progress s, its length L and the leading
   sensor's distance from the path point at s.
 
@@ -40,7 +41,7 @@ Reward per step (funnel units, so that one scale holds for the funnel and the cl
   with the funnel task's `reference_step_length` (0.1 m, from the policy's `policy.yaml`)
   and the control step dt, so that a path costs the same however finely it is stepped;
 - force term: `-force_penalty_weight * step_cost_scale * max(0, (m - 1/2) / (1/2))`, m the
-  largest sensor force / F_max: zero up to half F_max and, at the tear threshold F_max,
+  largest sensed force / F_max: zero up to half F_max and, at the tear threshold F_max,
   as costly as one more funnel metre to go (`force_penalty_weight` = 1);
 - `-deep_penetration_penalty` (10) on a tear (`torn` or `overforce`), `+success_bonus` (5)
   on success (the funnel's, from `policy.yaml`).
@@ -50,7 +51,8 @@ F_max where that ends a trial) or an unstable cloth; `truncated` when the contro
 (`timing.control`) is over (`timeout`, or `stalled` when the limb had stopped moving), or
 when a system raised (`error`, the message in `info["message"]`). `info["failure"]` is
 the failure label (None while running and on success); `info` also holds `success`, `time` [s],
-`time_to_completion` [s] and `max_normalized_force` [-] as in a trial record; `reset`'s
+`time_to_completion` [s], `max_normalized_force` [-] (the largest sensed force / F_max),
+`max_edge_strain` [-] and, once failed, `failure_detail`, as in a trial record; `reset`'s
 info holds the `seed`, `friction` and `initial_condition` of the episode.
 
 `reset(seed=None)` takes the next trial seed from the env's `np_random`;
@@ -138,7 +140,7 @@ def override_scenario(scenario: Scenario, scenario_text: str) -> Scenario:
 class DressingObservation(LeafSystem):
     """The env's observation, from the dressing Diagram's outputs (module docstring).
 
-    Input ports: `sensor_positions` (3S) [m], `haptic_forces` (3S) [-],
+    Input ports: `sensor_positions` (3S) [m], `sensed_forces` (3S) [-],
     `leading_target` (3) [m], `joint_positions` (nq) [m, rad], `path_progress` (3) [m].
     Output port `observation`: `"funnel"` (6) [funnel m, -]; `"full"` an AbstractValue
     holding the dict of the module docstring.
@@ -152,8 +154,8 @@ class DressingObservation(LeafSystem):
         self._sensor_positions_port = self.DeclareVectorInputPort(
             name="sensor_positions", size=3 * num_sensors
         )
-        self._haptic_forces_port = self.DeclareVectorInputPort(
-            name="haptic_forces", size=3 * num_sensors
+        self._sensed_forces_port = self.DeclareVectorInputPort(
+            name="sensed_forces", size=3 * num_sensors
         )
         self._leading_target_port = self.DeclareVectorInputPort(name="leading_target", size=3)
         self._joint_positions_port = self.DeclareVectorInputPort(
@@ -176,7 +178,7 @@ class DressingObservation(LeafSystem):
         # Row 0 of the sphere policy's own observations (same function, same bits).
         rows = sphere_policy_observations(
             self._sensor_positions_port.Eval(context)[:3].reshape(1, 3),
-            self._haptic_forces_port.Eval(context)[:3].reshape(1, 3),
+            self._sensed_forces_port.Eval(context)[:3].reshape(1, 3),
             self._leading_target_port.Eval(context),
             self._length_scale,
         )
@@ -188,7 +190,7 @@ class DressingObservation(LeafSystem):
             {
                 "joint_positions": self._joint_positions_port.Eval(context),
                 "sensor_offsets": self._sensor_positions_port.Eval(context).reshape(-1, 3) - target,
-                "haptic_forces": self._haptic_forces_port.Eval(context).reshape(-1, 3),
+                "sensed_forces": self._sensed_forces_port.Eval(context).reshape(-1, 3),
                 "path_progress": self._path_progress_port.Eval(context),
             }
         )
@@ -200,7 +202,7 @@ def MakeDressingEnvDiagram(
     """The dressing Diagram (named `DRESSING_SUBSYSTEM`) with its velocity input for
     `action_mode` and a DressingObservation, in one Diagram that exports the action input
     (the dressing Diagram's `leading_velocity` or `sensor_velocities`), `observation`, and
-    the dressing Diagram's `path_progress`, `haptic_forces` and `trial_outcome`."""
+    the dressing Diagram's `path_progress`, `sensed_forces` and `trial_outcome`."""
     builder = DiagramBuilder()
     dressing, handles = MakeDressingDiagram(scenario, meshcat, velocity_input=action_mode)
     name = dressing.get_name()
@@ -216,7 +218,7 @@ def MakeDressingEnvDiagram(
     )
     for name in (
         "sensor_positions",
-        "haptic_forces",
+        "sensed_forces",
         "leading_target",
         "joint_positions",
         "path_progress",
@@ -225,7 +227,7 @@ def MakeDressingEnvDiagram(
     action = VELOCITY_INPUTS[action_mode]
     builder.ExportInput(dressing.GetInputPort(action), action)
     builder.ExportOutput(observation.get_observation_output_port(), "observation")
-    for name in ("path_progress", "haptic_forces", "trial_outcome"):
+    for name in ("path_progress", "sensed_forces", "trial_outcome"):
         builder.ExportOutput(dressing.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name(f"{name}_env")
@@ -324,7 +326,7 @@ class DressingEnv(DrakeGymEnv):
                         -np.inf, np.inf, (num_positions,), np.float64
                     ),
                     "sensor_offsets": gym.spaces.Box(-np.inf, np.inf, rows, np.float64),
-                    "haptic_forces": gym.spaces.Box(-np.inf, np.inf, rows, np.float64),
+                    "sensed_forces": gym.spaces.Box(-np.inf, np.inf, rows, np.float64),
                     "path_progress": gym.spaces.Box(0.0, np.inf, (3,), np.float64),
                 }
             )
@@ -377,7 +379,7 @@ class DressingEnv(DrakeGymEnv):
         self._episode = _Episode(handles, scenario)
         self._outcome_port = diagram.GetOutputPort("trial_outcome")
         self._path_progress_port = diagram.GetOutputPort("path_progress")
-        self._haptic_forces_port = diagram.GetOutputPort("haptic_forces")
+        self._sensed_forces_port = diagram.GetOutputPort("sensed_forces")
         simulator = Simulator(diagram)
         simulator.set_monitor(handles.monitor.monitor)
         return simulator
@@ -426,7 +428,7 @@ class DressingEnv(DrakeGymEnv):
         scale = self._step_cost_scale
         to_go = length - progress + offset
         reward = -scale * to_go / self._episode.scenario.control.length_scale
-        forces = self._haptic_forces_port.Eval(context).reshape(-1, 3)
+        forces = self._sensed_forces_port.Eval(context).reshape(-1, 3)
         largest = float(np.linalg.norm(forces, axis=1).max())
         reward -= self._force_penalty_weight * scale * max(0.0, 2.0 * largest - 1.0)
         outcome = self._outcome(context)
@@ -445,8 +447,11 @@ class DressingEnv(DrakeGymEnv):
             "success": bool(outcome.success and not episode.message),
             "time": context.get_time(),
             "time_to_completion": outcome.time_to_completion,
-            "max_normalized_force": outcome.max_normalized_force,
+            "max_normalized_force": outcome.max_sensed_force,
+            "max_edge_strain": outcome.max_edge_strain,
         }
+        if outcome.failure_detail is not None:
+            info["failure_detail"] = dataclasses.asdict(outcome.failure_detail)
         if episode.message:
             info["message"] = episode.message
         if not episode.reported:  # the reset's info

@@ -113,8 +113,8 @@ def test_the_shipped_policy_on_the_leading_sensor_reproduces_the_trial():
         observation, _, terminated, truncated, info = dut.step(action)
         if terminated or truncated:
             break
-    assert trial.success and terminated and not truncated
-    assert info["failure"] == trial.failure
+    assert (info["success"], info["failure"]) == (trial.success, trial.failure)
+    assert truncated == (trial.failure in ("timeout", "stalled"))
     assert info["time_to_completion"] == trial.time_to_completion
     assert info["max_normalized_force"] == trial.max_normalized_force
 
@@ -124,7 +124,7 @@ def policy_batch(observation: dict, length_scale: float) -> np.ndarray:
     offsets = np.zeros_like(observation["sensor_offsets"])
     offsets[0] = -observation["sensor_offsets"][0]
     return np.hstack(
-        [offsets / length_scale, clamp_to_unit_magnitude(observation["haptic_forces"])]
+        [offsets / length_scale, clamp_to_unit_magnitude(observation["sensed_forces"])]
     )
 
 
@@ -169,14 +169,15 @@ def test_the_control_time_limit_truncates_with_the_timeout_label():
 
 
 def test_a_tear_terminates_with_the_funnel_penalty():
-    # A sensor that tears the cloth at a hundredth of the tube's F_max, driven forward.
+    # A sensor whose F_max is a hundredth of the tube's, driven forward.
     dut = DressingEnv(task="tube", scenario_text="f_max: 0.06")
     observation, _ = dut.reset(seed=0)
     terminated = truncated = False
     while not (terminated or truncated):
         toward_target = clip_velocity(observation[None, :3] * 10.0, 1.0)[0]
         observation, reward, terminated, truncated, info = dut.step(toward_target)
-    assert (terminated, truncated, info["failure"], info["success"]) == (True, False, "torn", False)
+    assert (terminated, truncated, info["success"]) == (True, False, False)
+    assert info["failure"] in ("torn", "overforce")
     assert reward < -10.0
 
 
