@@ -349,6 +349,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario_text", default="", help="YAML overriding scenario fields")
     parser.add_argument("--no-cache", action="store_true", help="recompute (and re-cache)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON line")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="FILE.json",
+        help="also write the record there (e.g. results/f_max/TASK.json, shipped records)",
+    )
     args = parser.parse_args(argv)
     if args.task not in known_tasks():
         parser.error(f"unknown task {args.task!r}; known tasks: {', '.join(known_tasks())}")
@@ -361,6 +368,10 @@ def main(argv: list[str] | None = None) -> int:
         record = probe_record(scenario, use_cache=not args.no_cache)
     except ScenarioError as error:
         parser.error(str(error))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        shipped = {name: value for name, value in record.items() if name != "source"}
+        args.out.write_text(json.dumps(shipped, indent=1) + "\n")
     if args.json:
         print(json.dumps(record))
     else:

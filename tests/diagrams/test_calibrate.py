@@ -102,11 +102,15 @@ def test_a_trial_of_a_garment_description_records_its_own_f_max(tmp_path, capsys
         assert result["failure_detail"]["limit"] == result["failure"]
 
 
-def test_calibrate_prints_a_readable_line(capsys):
-    code = calibrate.main(["--task", "tube", "--scenario_text", SMALL_TUBE])
+def test_calibrate_prints_a_readable_line_and_writes_a_shippable_record(capsys, tmp_path):
+    out = tmp_path / "tube.json"
+    code = calibrate.main(["--task", "tube", "--scenario_text", SMALL_TUBE, "--out", str(out)])
     assert code == 0
     line = capsys.readouterr().out
     assert "F_max =" in line and "limit" in line
+    record = json.loads(out.read_text())
+    assert "source" not in record
+    assert calibrate.valid_record(record, cache_key(probe_setup(small_tube_scenario())))
 
 
 def test_calibration_of_an_unknown_task_exits_2(capsys):
@@ -128,3 +132,19 @@ def test_bad_force_settings_are_scenario_errors(text, field):
 
     with pytest.raises(ScenarioError, match=field):
         load_scenario("tube", scenario_text=text)
+
+
+def test_a_shipped_record_of_the_same_key_is_used_and_one_of_another_key_is_not(
+    tmp_path, monkeypatch
+):
+    scenario = small_tube_scenario("cloth: {friction: 0.3}")
+    record = probe_record(scenario, progress=None)
+    (cache_dir() / f"{record['cache_key']}.json").unlink()  # as on a fresh clone
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "tube.json").write_text(json.dumps({**record, "f_max": 1.25}))
+    monkeypatch.setattr(calibrate, "SHIPPED_DIR", shipped)
+    found = probe_record(scenario, progress=None)
+    assert (found["source"], found["f_max"]) == ("shipped", 1.25)
+    other = probe_record(small_tube_scenario("cloth: {friction: 0.35}"), progress=None)
+    assert other["source"] == "computed"
