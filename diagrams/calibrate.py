@@ -60,9 +60,10 @@ from diagrams.scenarios import (
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHIPPED_DIR = REPO_ROOT / "results" / "f_max"
-# Whatever the probe's force depends on besides its inputs: the cloth step and the probe
-# itself (the visualizer and the numpy reference are not used; binning one sensor is a sum).
-CODE_FILES = ("systems/cloth*.py", "diagrams/probe.py")
+# Whatever the probe's force depends on besides its inputs: the cloth step, the fabrics
+# (a scenario names its fabric; the numbers are in code) and the probe itself (the
+# visualizer and the numpy reference are not used; binning one sensor is a sum).
+CODE_FILES = ("systems/cloth*.py", "models/fabrics.py", "diagrams/probe.py")
 CODE_EXCLUDED = ("systems/cloth_visualizer.py", "systems/cloth_reference.py")
 PROTOCOL = {
     "speed": probe.PROBE_SPEED,
