@@ -67,12 +67,20 @@ tube:
 # range) around the rest pose, the shoulder translation in +-0.03 m. The shoulder's
 # translation range is large (it ends inside the jacket). Jacket cloth is stiffer in
 # bending than the T-shirt's, so the sleeves keep an angle instead of hanging straight.
+# The base is 0.81 m in front of the jacket: the paper's arm "occasionally starts in
+# contact with the garment" and "must move around and push through the hanging jacket
+# body", checked as: 5-40% of the drawn states touch the jacket as it settles around the arm
+# at rest, and in most of them the straight segment from the hand to the right armhole
+# crosses the jacket. The base was moved toward the jacket in 1 cm steps from 0.90 m to the
+# first distance that passes (`python diagrams/task_checks.py --task jacket`, 200 states:
+# 38% in contact and 64% through the body at 0.81 m; 4.5% in contact at 0.82 m, 1% at
+# 0.83 m, none from 0.84 m).
 jacket:
   <<: *base
   task: jacket
   limb:
     model: arm
-    base_translation: [0.1, -0.9, -0.4]
+    base_translation: [0.1, -0.81, -0.4]
     base_rpy_deg: [0.0, 0.0, 90.0]
     rest_pose: {elbow: 0.3, shoulder_pitch: 0.2}
     revolute_range: 0.15

@@ -1,0 +1,473 @@
+"""Checks that a task's initial states have the property the paper names, without a controller.
+
+    python diagrams/task_checks.py --task tshirt --json [--states 200] [--picture PNG]
+
+The initial states are those of the trials of a batch (`diagrams.batch.trial_seed` of
+batch seed 0, trial indices 0 .. states-1): the limb at its drawn initial pose, the garment
+settled for the scenario's settling time under gravity at its pins around the limb at its
+rest pose, as in a trial (the 2 s interpolation from the rest pose to each drawn pose is
+not simulated, so a state "in contact" is one whose limb reaches into the garment as it
+hangs around the rest pose). Each task's check follows a
+sentence of the paper (section V):
+
+- `tshirt`, "the arm must first directly oppose the end effector motion ... and later must
+  pivot the upper arm": with every revolute joint frozen at its drawn value, no shoulder
+  translation within the limits brings the hand out through the sleeve (it would have to
+  cross the cuff's plane within the cuff's mean radius). The check also reports whether the
+  cuff's centre is within the arm's reach from the translation range at all (else the task
+  cannot be done).
+- `jacket`, "occasionally starts in contact with the garment" and "must move around and
+  push through the hanging jacket body": the fraction of states with a capsule touching
+  the cloth is in [5%, 40%], and in most states the straight segment from the hand to the
+  sleeve's entry (the armhole's centroid) passes through the jacket's cloth.
+- `shorts`, "the foot must pass through the waistband without catching it with the heel":
+  in most states, when the foot moves straight (without turning) from its start until the
+  toe is at the leg opening's centroid, its heel passes within a sensor radius (the foot's
+  capsule radius) of the waistband. Also the articulation check of the T-shirt for the hip
+  ("a translation limited hip"; "the leg must also extend").
+
+Each check prints one JSON object with its numbers and `passed`. `--picture` draws 6 of
+the states (docs/tasks/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from diagrams.batch import trial_seed
+from diagrams.dressing import _add_limb, draw_initial_pose, garment_cloth_params, make_garment
+from diagrams.scenarios import Scenario, ScenarioError, load_scenario
+from models.garments import Garment
+from systems.cloth import STATUS_OK, ClothStepper
+from systems.loop_crossing import loop_frame
+
+CHECKS = ("tshirt", "jacket", "shorts")
+DEFAULT_STATES = 200
+PICTURE_STATES = 6
+# Jacket: the paper's "occasionally starts in contact" as a range of fractions of states.
+CONTACT_FRACTION_RANGE = (0.05, 0.40)
+# "Most" initial states.
+MOST = 0.5
+
+
+@dataclass
+class InitialState:
+    """One drawn initial state: its trial seed, joint positions q (nq,) [m, rad],
+    capsules (K, 7) [m] (rows a, b, radius) and sensor centres (S, 3) [m], row 0 the
+    end effector's tip."""
+
+    seed: int
+    q: np.ndarray
+    capsules: np.ndarray
+    sensors: np.ndarray
+
+
+class TaskStates:
+    """A task's limb and settled garment, and its initial states drawn as a batch draws them."""
+
+    def __init__(self, scenario: Scenario):
+        if scenario.garment.random_orientation:
+            raise ScenarioError("task checks need a garment that hangs the same in every trial")
+        self.scenario = scenario
+        rng = np.random.default_rng(0)
+        self.garment: Garment = make_garment(scenario.garment, rng)[0]
+        self.limb = _add_limb(DiagramBuilder(), scenario, self.garment, rng)
+        self.cloth_params = garment_cloth_params(scenario, self.garment)
+        self._context = self.limb.geometry.CreateDefaultContext()
+        self.positions: np.ndarray = self._settle(self.geometry_at(self.limb.q_rest)[0])
+        plant = self.limb.plant
+        self.joint_names = [plant.get_joint(j).name() for j in plant.GetJointIndices()]
+        self.position_names = _position_names(plant)
+
+    def _settle(self, capsules: np.ndarray) -> np.ndarray:
+        """Cloth positions (N, 3) [m] after the settling time at the pins, around the
+        limb's `capsules` (K, 7) [m]."""
+        stepper = ClothStepper(
+            self.garment.vertices,
+            self.garment.faces,
+            self.garment.pinned_indices(),
+            self.cloth_params,
+        )
+        steps = int(round(self.scenario.timing.settle / self.cloth_params.time_step))
+        for _ in range(steps):
+            if stepper.step(capsules) != STATUS_OK:
+                raise ScenarioError(f"the {self.scenario.task} garment did not settle")
+        return stepper.positions.copy()
+
+    def draw(self, trial_index: int) -> InitialState:
+        seed = trial_seed(0, self.scenario.task, trial_index)
+        _, q, _ = draw_initial_pose(
+            self.limb.plant, self.scenario.limb, np.random.default_rng(seed)
+        )
+        return InitialState(seed, q, *self.geometry_at(q))
+
+    def geometry_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        geometry = self.limb.geometry
+        geometry.get_joint_positions_input_port().FixValue(self._context, q)
+        capsules = geometry.get_capsules_output_port().Eval(self._context).reshape(-1, 7)
+        sensors = geometry.get_sensor_positions_output_port().Eval(self._context).reshape(-1, 3)
+        return capsules, sensors
+
+    def loop_points(self, name: str) -> np.ndarray:
+        return self.positions[self.garment.loops[name]]
+
+    def translation_axes(self) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray]:
+        """The limb's prismatic positions: their indices in q, their world axes (P, 3) at
+        the drawn pose (prismatic joints precede every revolute one in the shipped
+        limbs, so the axes do not depend on q), and their lower and upper limits (P,)."""
+        plant = self.limb.plant
+        indices, axes = [], []
+        context = plant.CreateDefaultContext()
+        for index in plant.GetJointIndices():
+            joint = plant.get_joint(index)
+            if joint.type_name() != "prismatic":
+                continue
+            frame = joint.frame_on_parent()
+            R_WF = plant.CalcRelativeTransform(context, plant.world_frame(), frame).rotation()
+            indices.append(joint.position_start())
+            axes.append(R_WF.multiply(joint.translation_axis()))
+        lower = plant.GetPositionLowerLimits()[indices]
+        upper = plant.GetPositionUpperLimits()[indices]
+        return indices, np.array(axes), lower, upper
+
+
+def _position_names(plant) -> list[str]:
+    names = [""] * plant.num_positions()
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        for k in range(joint.num_positions()):
+            names[joint.position_start() + k] = joint.name()
+    return names
+
+
+def points_to_segments(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (N, K) [m] from points (N, 3) to segments a -> b (K, 3) [m]."""
+    ab = b - a
+    length2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
+    t = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(axis=2) / length2, 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - closest, axis=2)
+
+
+def segment_segment_distance(p0, p1, q0, q1) -> float:
+    """Smallest distance [m] between segments p0 -> p1 and q0 -> q1 (3,) [m]."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    denominator = a * e - b * b
+    s = np.clip((b * f - c * e) / denominator, 0.0, 1.0) if denominator > 1e-15 else 0.0
+    t = (b * s + f) / e if e > 1e-15 else 0.0
+    if t < 0.0 or t > 1.0:
+        t = np.clip(t, 0.0, 1.0)
+        s = np.clip((b * t - c) / a, 0.0, 1.0) if a > 1e-15 else 0.0
+    return float(np.linalg.norm((p0 + s * d1) - (q0 + t * d2)))
+
+
+def segment_hits_triangles(start: np.ndarray, end: np.ndarray, triangles: np.ndarray) -> int:
+    """How many of the triangles (T, 3, 3) [m] the segment start -> end (3,) crosses
+    (Moller-Trumbore, ends excluded by 1e-9 of the segment)."""
+    direction = end - start
+    e1 = triangles[:, 1] - triangles[:, 0]
+    e2 = triangles[:, 2] - triangles[:, 0]
+    p = np.cross(direction, e2)
+    det = (e1 * p).sum(axis=1)
+    ok = np.abs(det) > 1e-15
+    inverse = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = start - triangles[:, 0]
+    u = (s * p).sum(axis=1) * inverse
+    q = np.cross(s, e1)
+    v = (q @ direction) * inverse
+    t = (q * e2).sum(axis=1) * inverse
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9) & (t < 1 - 1e-9)
+    return int(hit.sum())
+
+
+def box_to_disc_distance(
+    origin: np.ndarray,
+    axes: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    centre: np.ndarray,
+    normal: np.ndarray,
+    radius: float,
+    iterations: int = 400,
+) -> float:
+    """Distance [m] between the box {origin + axes.T @ d : lower <= d <= upper} (axes
+    (P, 3) orthonormal rows) and the disc of `radius` [m] about `centre` (3,) in the plane
+    of unit `normal` (3,): alternating projections, which converge to a closest pair of
+    two convex sets."""
+    point = origin.copy()
+    for _ in range(iterations):
+        offset = point - centre
+        offset -= (offset @ normal) * normal
+        distance = np.linalg.norm(offset)
+        on_disc = centre + (offset if distance <= radius else offset * (radius / distance))
+        d = np.clip(axes @ (on_disc - origin), lower, upper)
+        point = origin + axes.T @ d
+    return float(np.linalg.norm(point - on_disc))
+
+
+def articulation_check(task: TaskStates, states: list[InitialState], last: str, before: str):
+    """For each state: whether a shoulder (hip) translation within the limits, the
+    revolute joints frozen, brings the end effector's tip onto the disc of the last
+    route loop (crossing its plane within its mean radius); and whether the loop's centre
+    is within the limb's reach of the translation range (from the base to the tip with
+    the limb at its all-zero pose, the T-pose of the arm)."""
+    indices, axes, lower, upper = task.translation_axes()
+    loop = task.loop_points(last)
+    direction = loop.mean(axis=0) - task.loop_points(before).mean(axis=0)
+    centre, normal, radius = loop_frame(loop, direction)
+    reach = _straight_reach(task)
+    reachable, distances, within_reach = [], [], []
+    for state in states:
+        q = state.q[indices]
+        tip = state.sensors[0]
+        distance = box_to_disc_distance(tip, axes, lower - q, upper - q, centre, normal, radius)
+        distances.append(distance)
+        reachable.append(distance < 1e-4)
+        shoulder = state.capsules[0, :3]
+        box_distance = box_to_disc_distance(
+            shoulder, axes, lower - q, upper - q, centre, normal, 0.0
+        )
+        within_reach.append(box_distance <= reach)
+    return {
+        "loop": last,
+        "loop_radius_m": radius,
+        "fraction_exit_by_translation_alone": float(np.mean(reachable)),
+        "min_distance_to_exit_disc_m": float(np.min(distances)),
+        "median_distance_to_exit_disc_m": float(np.median(distances)),
+        "fraction_loop_centre_within_reach": float(np.mean(within_reach)),
+        "straight_reach_m": reach,
+    }
+
+
+def _straight_reach(task: TaskStates) -> float:
+    """Distance [m] from the limb's root (the first capsule's near end) to the end
+    effector's tip at the all-zero pose (clipped to the joint limits)."""
+    plant = task.limb.plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    q = np.clip(np.zeros(plant.num_positions()), lower, upper)
+    capsules, sensors = task.geometry_at(q)
+    return float(np.linalg.norm(sensors[0] - capsules[0, :3]))
+
+
+def contact_gap(state: InitialState, positions: np.ndarray) -> float:
+    """Smallest gap [m] between the limb's capsule surfaces and the cloth's vertices
+    (negative: a vertex inside a capsule)."""
+    capsules = state.capsules
+    distances = points_to_segments(positions, capsules[:, :3], capsules[:, 3:6])
+    return float((distances - capsules[None, :, 6]).min())
+
+
+def jacket_check(task: TaskStates, states: list[InitialState]) -> dict:
+    """Contact fraction, and the fraction of hand-to-sleeve-entry segments through cloth."""
+    route = task.garment.route
+    entry = task.loop_points(route[1] if len(route) > 2 else route[0]).mean(axis=0)
+    triangles = task.positions[task.garment.faces]
+    contact = task.cloth_params.thickness
+    gaps = np.array([contact_gap(state, task.positions) for state in states])
+    hits = np.array(
+        [segment_hits_triangles(state.sensors[0], entry, triangles) for state in states]
+    )
+    in_contact = float(np.mean(gaps <= contact))
+    through = float(np.mean(hits > 0))
+    low, high = CONTACT_FRACTION_RANGE
+    return {
+        "sleeve_entry": route[1] if len(route) > 2 else route[0],
+        "fraction_in_contact": in_contact,
+        "contact_fraction_range": [low, high],
+        "median_gap_m": float(np.median(gaps)),
+        "fraction_straight_path_through_cloth": through,
+        "median_cloth_crossings": float(np.median(hits)),
+        "passed": bool(low <= in_contact <= high and through > MOST),
+    }
+
+
+def _rigid_heel_path(state: InitialState, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (3,) [m] of the heel when the foot translates until its toe (sensor
+    0) is at `target`: the heel is the foot capsule's far end from the toe."""
+    toe = state.sensors[0]
+    foot = state.capsules[-1]
+    ends = foot[:3], foot[3:6]
+    heel = max(ends, key=lambda end: np.linalg.norm(end - toe))
+    return heel, heel + (target - toe)
+
+
+def shorts_check(task: TaskStates, states: list[InitialState]) -> dict:
+    """The heel's straight path against the waistband; the hip's articulation check."""
+    route = task.garment.route
+    waistband = task.loop_points(route[0])
+    ring_a, ring_b = waistband, np.roll(waistband, -1, axis=0)
+    target = task.loop_points(route[-1]).mean(axis=0)
+    radius = float(state_radius(task))
+    distances = []
+    for state in states:
+        start, end = _rigid_heel_path(state, target)
+        distances.append(
+            min(
+                segment_segment_distance(start, end, a, b)
+                for a, b in zip(ring_a, ring_b, strict=True)
+            )
+        )
+    distances = np.array(distances)
+    near = float(np.mean(distances <= radius))
+    articulation = articulation_check(task, states, route[-1], route[0])
+    return {
+        "sensor_radius_m": radius,
+        "fraction_heel_within_sensor_radius_of_waistband": near,
+        "median_heel_to_waistband_m": float(np.median(distances)),
+        "articulation": articulation,
+        "passed": bool(near > MOST and articulation["fraction_exit_by_translation_alone"] == 0),
+    }
+
+
+def state_radius(task: TaskStates) -> float:
+    """The end effector's sensor radius [m] (its capsule's radius)."""
+    return task.limb.sensors[0].radius
+
+
+def tshirt_check(task: TaskStates, states: list[InitialState]) -> dict:
+    route = task.garment.route
+    articulation = articulation_check(task, states, route[-1], route[-2])
+    inside = _fraction_hand_inside_body(task, states)
+    return {
+        **articulation,
+        "fraction_hand_inside_body": inside,
+        "passed": bool(
+            articulation["fraction_exit_by_translation_alone"] == 0
+            and articulation["fraction_loop_centre_within_reach"] == 1.0
+            and inside > MOST
+        ),
+    }
+
+
+def _fraction_hand_inside_body(task: TaskStates, states: list[InitialState]) -> float:
+    """States whose hand tip is enclosed by cloth sideways: a 1 m segment from it along
+    each of +x, -x, +y, -y crosses the garment (inside the shirt's body, not beside it)."""
+    triangles = task.positions[task.garment.faces]
+    directions = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0]])
+    inside = [
+        all(
+            segment_hits_triangles(state.sensors[0], state.sensors[0] + d, triangles)
+            for d in directions
+        )
+        for state in states
+    ]
+    return float(np.mean(inside))
+
+
+CHECK_FUNCTIONS = {"tshirt": tshirt_check, "jacket": jacket_check, "shorts": shorts_check}
+
+
+def run_check(task_name: str, count: int = DEFAULT_STATES, scenario_text: str = "") -> dict:
+    """The task's check over `count` drawn initial states, as a JSON-able dict."""
+    scenario = load_scenario(task_name, scenario_text=scenario_text)
+    task = TaskStates(scenario)
+    states = [task.draw(index) for index in range(count)]
+    check = CHECK_FUNCTIONS[scenario.task](task, states)
+    return {"task": task_name, "states": count, "batch_seed": 0, **check}
+
+
+def draw_states(task: TaskStates, states: list[InitialState], path: Path, title: str) -> None:
+    """PNG of the settled garment with the limb of each state, each seen from the front
+    (along +y) and from the side (along -x): 3 rows of 2 states."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    triangles = task.positions[task.garment.faces]
+    limb_points = np.concatenate([s.capsules[:, :6].reshape(-1, 3) for s in states])
+    everything = np.concatenate([task.positions, limb_points])
+    low, high = everything.min(axis=0), everything.max(axis=0)
+    centre, half = (low + high) / 2, np.max(high - low) / 2 * 1.02
+    figure = plt.figure(figsize=(16, 12), dpi=80)
+    views = ((5, -90, "front"), (5, 0, "side"))
+    for panel in range(2 * len(states)):
+        number, (elevation, azimuth, view) = panel // 2, views[panel % 2]
+        state = states[number]
+        axes = figure.add_subplot(3, 4, panel + 1, projection="3d")
+        axes.computed_zorder = False
+        axes.add_collection3d(
+            Poly3DCollection(
+                triangles,
+                facecolors=(0.35, 0.55, 0.85, 0.25),
+                edgecolors=(0, 0, 0, 0.05),
+                linewidths=0.2,
+            )
+        )
+        for name in task.garment.route:
+            ring = task.loop_points(name)
+            axes.plot(*np.vstack([ring, ring[:1]]).T, color="purple", linewidth=1.5)
+        for a0, a1, a2, b0, b1, b2, radius in state.capsules:
+            axes.plot(
+                [a0, b0],
+                [a1, b1],
+                [a2, b2],
+                color="#d62728",
+                linewidth=radius * 250,
+                solid_capstyle="round",
+                alpha=0.9,
+            )
+        axes.scatter(*state.sensors[0], color="black", s=12)
+        axes.set_xlim(centre[0] - half, centre[0] + half)
+        axes.set_ylim(centre[1] - half, centre[1] + half)
+        axes.set_zlim(centre[2] - half, centre[2] + half)
+        axes.set_box_aspect((1, 1, 1))
+        axes.view_init(elev=elevation, azim=azimuth)
+        axes.set_title(f"trial {number} (seed {state.seed}), {view}", fontsize=9)
+        axes.tick_params(labelsize=6)
+    figure.suptitle(title, fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", required=True, help="a task of diagrams/scenarios.yaml")
+    parser.add_argument("--states", type=int, default=DEFAULT_STATES, help="initial states")
+    parser.add_argument("--scenario_text", default="", help="YAML overriding scenario fields")
+    parser.add_argument("--picture", type=Path, help="PNG of 6 drawn states")
+    parser.add_argument("--json", action="store_true", help="print the check as one JSON line")
+    args = parser.parse_args(argv)
+    if args.states < 1:
+        parser.error(f"--states must be >= 1, got {args.states}")
+    try:
+        scenario = load_scenario(args.task, scenario_text=args.scenario_text)
+        task = TaskStates(scenario)
+    except ScenarioError as error:
+        parser.error(str(error))
+    states = [task.draw(index) for index in range(max(args.states, PICTURE_STATES))]
+    result = {"task": args.task, "states": args.states, "batch_seed": 0}
+    if scenario.task in CHECK_FUNCTIONS:
+        result.update(CHECK_FUNCTIONS[scenario.task](task, states[: args.states]))
+    else:
+        result["passed"] = None  # no property of the initial states is named for this task
+    if args.picture is not None:
+        args.picture.parent.mkdir(parents=True, exist_ok=True)
+        draw_states(
+            task,
+            states[:PICTURE_STATES],
+            args.picture,
+            f"{args.task}: 6 drawn initial states (trials 0-5 of batch seed 0), garment "
+            f"settled {scenario.timing.settle:g} s around the limb at rest; route loops purple",
+        )
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for name, value in result.items():
+            print(f"{name}: {value}")
+    return 0 if result["passed"] in (True, None) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""The geometry of the task checks on hand-made shapes, and one real check end to end."""
+
+import json
+
+import numpy as np
+import pytest
+
+from diagrams.task_checks import (
+    box_to_disc_distance,
+    main,
+    points_to_segments,
+    segment_hits_triangles,
+    segment_segment_distance,
+)
+
+AXES = np.eye(3)
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def test_a_box_that_reaches_the_disc_has_zero_distance():
+    """A point 0.3 m below a disc of radius 0.1 m, free to move 0.35 m up: it reaches it."""
+    origin = np.array([0.05, 0.0, -0.3])
+    lower, upper = np.full(3, -0.05), np.array([0.05, 0.05, 0.35])
+    assert box_to_disc_distance(origin, AXES, lower, upper, np.zeros(3), UP, 0.1) < 1e-6
+
+
+@pytest.mark.parametrize(
+    "origin, lower, upper, expected",
+    [
+        ([0.0, 0.0, -0.3], [-0.05] * 3, [0.05, 0.05, 0.2], 0.1),  # stops 0.1 m short below
+        ([0.3, 0.0, 0.0], [-0.1] * 3, [0.1] * 3, 0.1),  # beside the rim, 0.1 m out
+    ],
+)
+def test_a_box_that_falls_short_of_the_disc_keeps_its_gap(origin, lower, upper, expected):
+    distance = box_to_disc_distance(
+        np.array(origin), AXES, np.array(lower), np.array(upper), np.zeros(3), UP, 0.1
+    )
+    assert distance == pytest.approx(expected, abs=1e-4)
+
+
+def test_a_rotated_box_moves_along_its_own_axes():
+    """Axes rotated 90 deg about x: the box's third axis is world -y, so room along it
+    does not bring a point below the disc any closer."""
+    axes = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
+    origin = np.array([0.0, 0.0, -0.3])
+    lower, upper = np.array([-0.1, -0.1, -0.5]), np.array([0.1, 0.1, 0.5])
+    assert box_to_disc_distance(origin, axes, lower, upper, np.zeros(3), UP, 0.1) == (
+        pytest.approx(0.2, abs=1e-4)
+    )
+    assert (
+        box_to_disc_distance(origin, axes, lower, np.array([0.1, 0.4, 0.5]), np.zeros(3), UP, 0.1)
+        < 1e-6
+    )
+
+
+def test_segments_through_triangles_are_counted():
+    square = np.array(
+        [[[-1, -1, 0], [1, -1, 0], [1, 1, 0]], [[-1, -1, 0], [1, 1, 0], [-1, 1, 0]]], float
+    )
+    assert segment_hits_triangles(np.array([0.2, 0.5, -1]), np.array([0.2, 0.5, 1]), square) == 1
+    assert segment_hits_triangles(np.array([0.2, 0.5, 0.1]), np.array([0.2, 0.5, 1]), square) == 0
+    assert segment_hits_triangles(np.array([3.0, 0, -1]), np.array([3.0, 0, 1]), square) == 0
+    two_layers = np.concatenate([square, square + [0, 0, 0.5]])
+    assert segment_hits_triangles(np.array([0.1, 0, -1]), np.array([0.1, 0, 1]), two_layers) == 2
+
+
+def test_distances_to_segments():
+    a, b = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]])
+    points = np.array([[0.5, 0.2, 0.0], [-0.3, 0.4, 0.0], [2.0, 0.0, 0.0]])
+    assert points_to_segments(points, a, b)[:, 0] == pytest.approx([0.2, 0.5, 1.0])
+    assert segment_segment_distance(
+        np.array([0.0, 0, 0]),
+        np.array([1.0, 0, 0]),
+        np.array([0.5, -1, 0.3]),
+        np.array([0.5, 1, 0.3]),
+    ) == pytest.approx(0.3)
+    assert segment_segment_distance(
+        np.array([0.0, 0, 0]), np.array([1.0, 0, 0]), np.array([2.0, 0, 0]), np.array([3.0, 0, 0])
+    ) == pytest.approx(1.0)
+
+
+def test_a_task_without_a_named_property_is_refused_or_reported(capsys):
+    with pytest.raises(SystemExit):
+        main(["--task", "tube", "--states", "2", "--json"])
+    assert "same in every trial" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_jacket_check_holds_on_200_states(capsys):
+    """The jacket's setup was chosen by this check (the T-shirt's and the shorts' are not
+    settled yet: see docs/tasks/README.md)."""
+    assert main(["--task", "jacket", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["passed"] is True
+    assert 0.05 <= result["fraction_in_contact"] <= 0.40
