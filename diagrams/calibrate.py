@@ -330,11 +330,16 @@ def probe_record(scenario: Scenario, *, use_cache: bool = True, progress=_stderr
 
 def garment_f_max(scenario: Scenario, *, progress=_stderr) -> FMax:
     """The F_max a trial of `scenario` uses: its explicit `f_max` if positive, else its
-    garment's probe F_max (computed on first use, see `probe_record`)."""
+    garment's probe F_max (computed on first use, see `probe_record`), times its
+    `f_max_scale` (the source then says so, e.g. `probe:<key> x0.5`)."""
+    if not (math.isfinite(scenario.f_max_scale) and scenario.f_max_scale > 0):
+        raise ScenarioError(f"f_max_scale must be positive, got {scenario.f_max_scale}")
+    scale = float(scenario.f_max_scale)
+    suffix = "" if scale == 1.0 else f" x{scale:g}"
     if scenario.f_max > 0:
-        return FMax(float(scenario.f_max), "override")
+        return FMax(float(scenario.f_max) * scale, "override" + suffix)
     record = probe_record(scenario, progress=progress)
-    return FMax(float(record["f_max"]), f"probe:{record['cache_key']}", record)
+    return FMax(float(record["f_max"]) * scale, f"probe:{record['cache_key']}{suffix}", record)
 
 
 def main(argv: list[str] | None = None) -> int:

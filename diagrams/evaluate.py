@@ -4,13 +4,14 @@
         --controllers haptic,linear,penalty --trials 100 --workers 2 --seed 0 \
         --out results/table1
     python diagrams/evaluate.py --friction-sweep --trials 25 --out results/friction
-    python diagrams/evaluate.py --sweep control.linear_speed=0.1,0.2,0.4 --tasks jacket \
-        --controllers haptic,linear --trials 50 --out results/speed
+    python diagrams/evaluate.py --sweep f_max_scale=0.5,2 --tasks jacket,shorts,tshirt \
+        --controllers haptic,linear --trials 50 --out results/f_max_sensitivity
 
 `--sweep FIELD=V1,V2,...` (or `FIELD=start:stop:count`) runs every cell at each value of
 any scenario field, named by its dotted path in `diagrams/scenarios.py` (e.g.
-`cloth.friction`, `control.linear_speed`, `timing.control`); the same trial indices (the
-same drawn initial conditions) meet every value. `--friction-sweep` is
+`cloth.friction`, `f_max_scale` (a factor on each garment's F_max), `sensor.noise`,
+`control.linear_speed`); the same trial indices (the same drawn initial conditions) meet
+every value. `--friction-sweep` is
 `--sweep cloth.friction=0:1:26` on the tube task.
 
 Every trial uses its garment's own F_max from the probe test (`diagrams/calibrate.py`),

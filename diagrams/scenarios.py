@@ -139,10 +139,12 @@ class Scenario:
     f_max [N]: the force a sensor may exert on the cloth without tearing it (Eq. 2
     normalizes by it). 0 (the default): the garment's own F_max from the probe test
     (`diagrams.calibrate`, cached); a positive number: an explicit override, recorded as
-    such in the trial record. strain_limit [-]: the cloth tears when any edge is stretched
-    beyond `(1 + strain_limit)` times its rest length. overforce_ends_trial: a sensed
-    force above F_max ends the trial as `overforce` (else it is only recorded; see
-    docs/architecture.md, "Tearing and force limits"). sensor: the haptic sensor model.
+    such in the trial record. f_max_scale [-]: a factor on that F_max (1: as measured or
+    given; a sensitivity study sweeps it, e.g. 0.5 and 2). strain_limit [-]: the cloth
+    tears when any edge is stretched beyond `(1 + strain_limit)` times its rest length.
+    overforce_ends_trial: a sensed force above F_max ends the trial as `overforce` (else it
+    is only recorded; see docs/architecture.md, "Tearing and force limits"). sensor: the
+    haptic sensor model.
     policy_seed: which training seed's sphere policy the `haptic` and `penalty` controllers
     use (`models/policies/<name>/seed_<policy_seed>/`).
     """
@@ -155,6 +157,7 @@ class Scenario:
     garment: GarmentConfig = field(default_factory=GarmentConfig)
     cloth: ClothParams = field(default_factory=ClothParams)
     f_max: float = 0.0
+    f_max_scale: float = 1.0
     strain_limit: float = 1.0
     overforce_ends_trial: bool = True
     sensor: SensorConfig = field(default_factory=SensorConfig)

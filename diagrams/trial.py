@@ -122,7 +122,8 @@ def run_trial(
     result's `part_seconds` splits the simulation's wall time by part."""
     start = time.perf_counter()
     f_max = garment_f_max(scenario)
-    scenario = dataclasses.replace(scenario, f_max=f_max.value)
+    # The scale is in the value now, so that no later look-up applies it twice.
+    scenario = dataclasses.replace(scenario, f_max=f_max.value, f_max_scale=1.0)
     diagram, handles = MakeDressingDiagram(scenario, meshcat)
     simulator = Simulator(diagram)
     simulator.set_monitor(handles.monitor.monitor)

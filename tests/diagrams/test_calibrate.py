@@ -7,7 +7,7 @@ import pytest
 
 from diagrams import calibrate
 from diagrams.calibrate import cache_dir, cache_key, garment_f_max, probe_record, probe_setup
-from diagrams.scenarios import load_scenario, use_garment_description
+from diagrams.scenarios import ScenarioError, load_scenario, use_garment_description
 from models.garments import make_tube
 
 # A coarse tube (about 200 vertices): a probe test of a second or two.
@@ -63,6 +63,15 @@ def test_the_key_follows_what_the_probe_depends_on_and_nothing_else():
 def test_an_explicit_f_max_overrides_the_probe_and_says_so():
     f_max = garment_f_max(small_tube_scenario("f_max: 2.5"))
     assert (f_max.value, f_max.source, f_max.record) == (2.5, "override", None)
+
+
+def test_a_scale_on_f_max_multiplies_it_names_itself_and_keeps_the_probe_key():
+    f_max = garment_f_max(small_tube_scenario("f_max: 2.5\nf_max_scale: 0.5"))
+    assert (f_max.value, f_max.source) == (1.25, "override x0.5")
+    base = cache_key(probe_setup(small_tube_scenario()))
+    assert cache_key(probe_setup(small_tube_scenario("f_max_scale: 2.0"))) == base
+    with pytest.raises(ScenarioError, match="f_max_scale"):
+        garment_f_max(small_tube_scenario("f_max: 2.5\nf_max_scale: 0.0"))
 
 
 def test_a_garment_description_gets_its_own_f_max(tmp_path, capsys):

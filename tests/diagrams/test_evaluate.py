@@ -277,6 +277,7 @@ def test_results_become_plain_json_records_or_errors():
 def test_sweeps_parse_lists_ranges_and_yaml_values():
     assert parse_sweep("control.linear_speed=0.1, 0.2") == ("control.linear_speed", [0.1, 0.2])
     assert parse_sweep("cloth.friction=0:1:3") == ("cloth.friction", [0.0, 0.5, 1.0])
+    assert parse_sweep("f_max_scale=0.5,2") == ("f_max_scale", [0.5, 2])
     assert parse_sweep("cloth.self_collision=true,false") == (
         "cloth.self_collision",
         [True, False],
@@ -303,6 +304,8 @@ def test_a_swept_field_is_its_own_trial_and_lands_in_the_scenario():
     scenario = load_scenario("jacket", scenario_text=spec_scenario_text(dut[1]))
     assert scenario.control.linear_speed == 0.4
     assert scenario.control.lookahead == 0.2 and scenario.timing.control == 3.0
+    scaled = make_specs(["jacket"], ["haptic"], 1, 0, sweep_field="f_max_scale", sweep_values=[2])
+    assert load_scenario("jacket", scenario_text=spec_scenario_text(scaled[0])).f_max_scale == 2
     with pytest.raises(BatchError, match="frictions"):
         make_specs(["tube"], ["haptic"], 1, 0, sweep_field="cloth.friction", sweep_values=[0.1])
 
