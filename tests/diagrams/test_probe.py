@@ -155,15 +155,27 @@ def test_bad_probe_arguments_are_rejected():
         probe_garment(vertices, faces, top, ClothParams(), {}, [], 0.03, -1.0)
 
 
+def centre_f_max(columns: int, spacing: float) -> float:
+    """F_max [N] of a 3 cm probe pressed into the centre of a clamped patch (a ball-burst
+    test), limit strain 0.5."""
+    vertices, faces, border = clamped_patch(columns, spacing)
+    stepper = ClothStepper(vertices, faces, border, ClothParams(self_collision=False))
+    settle(stepper, 0.5, np.array([50.0, 50.0, 50.0]))
+    settled = (stepper.positions.copy(), stepper.velocities.copy())
+    centre = int(np.argmin(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))
+    site = ProbeSite("body:0", centre, (0.0, 0.0, -1.0))
+    return probe_site(stepper, settled, faces, site, 0.03, 0.5).f_max
+
+
 @pytest.mark.xfail(
-    reason="needs the fabric's SI stiffness mapped per constraint (issue 10, cloth half): "
-    "with zero stretch compliance the force depends on the mesh",
+    reason="the cloth's force at the limit strain still depends on the mesh at the "
+    "default solver settings (issue 10, cloth half: SI fabrics and the substeps that "
+    "the convergence benchmark chooses)",
     strict=False,
 )
 def test_same_fabric_gives_the_same_f_max_at_two_resolutions():
-    coarse = small_tube_probe(20.0)
-    fine = small_tube_probe(40.0)
-    assert fine.f_max == pytest.approx(coarse.f_max, rel=0.1)
+    # The same 30 cm patch meshed at 3 cm and at 1.5 cm.
+    assert centre_f_max(21, 0.015) == pytest.approx(centre_f_max(11, 0.03), rel=0.1)
 
 
 def test_every_probe_starts_out_of_the_cloth():
