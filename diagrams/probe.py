@@ -11,12 +11,13 @@ Protocol (fixed before any garment was measured; the same for every garment):
    `SETTLE_TIME` (2 s, the scenarios' settling phase; fixed, so that a trial shortened
    for a quick check still gets its garment's F_max) with the probe far away.
 2. Sites, from the settled garment:
-   - each route loop that has a free (unpinned) vertex: the free rim vertex lowest in z,
-     pressed from the loop's centroid outward, along (vertex - centroid) (the load of a
-     limb that catches an opening's rim and drags it, which tensions the cloth between
-     the rim and the pins); a loop that is pinned all round holds no cloth to press, and
-     one whose settled opening is too small for the probe to start in it clear of the
-     cloth (step 3) is left out and reported;
+   - each route loop that has a free (unpinned) vertex: the free rim vertex lowest in z
+     from which the probe can start clear of the cloth (step 3; where the opening is
+     creased or not planar, the next lowest), pressed from the loop's centroid outward,
+     along (vertex - centroid) (the load of a limb that catches an opening's rim and drags
+     it, which tensions the cloth between the rim and the pins); a loop that is pinned all
+     round holds no cloth to press, and one with no such vertex (its opening is too small
+     for the probe) is left out and reported;
    - `body_sites` (3) body points: the free vertices that lie neither on a loop nor within
      two probe radii of a pinned or loop vertex, sorted by settled height (then index),
      taken at quantiles 1/4, 1/2, 3/4; each pressed from inside the garment outward, along
@@ -207,13 +208,16 @@ def choose_sites(
         free = ring[~pinned[ring]]
         if len(free) == 0:
             continue
-        vertex = int(free[np.lexsort((free, positions[free, 2]))[0]])
-        direction = positions[vertex] - positions[ring].mean(axis=0)
-        norm = np.linalg.norm(direction)
-        if norm == 0 or not _clear_start(positions, vertex, direction / norm, radius, thickness):
+        centroid = positions[ring].mean(axis=0)
+        for vertex in (int(v) for v in free[np.lexsort((free, positions[free, 2]))]):
+            direction = positions[vertex] - centroid
+            norm = np.linalg.norm(direction)
+            if norm > 0 and _clear_start(positions, vertex, direction / norm, radius, thickness):
+                unit = tuple((direction / norm).tolist())
+                sites.append(ProbeSite(f"loop:{name}", vertex, unit))
+                break
+        else:
             skipped.append(f"loop:{name}")
-            continue
-        sites.append(ProbeSite(f"loop:{name}", vertex, tuple((direction / norm).tolist())))
     on_loop = np.zeros(len(positions), dtype=bool)
     for ring in loops.values():
         on_loop[np.asarray(ring, dtype=np.int64)] = True
