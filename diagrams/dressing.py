@@ -388,7 +388,7 @@ def _add_controller(
         controller = LinearController(num_sensors, control.linear_speed, control.time_step)
     else:
         policy = SpherePolicy.load(
-            policy_directory(POLICIES[scenario.controller], scenario.policy_seed)
+            policy_directory(scenario.policy or POLICIES[scenario.controller], scenario.policy_seed)
         )
         controller = HapticSpherePolicy(policy, num_sensors, control.length_scale)
     return builder.AddNamedSystem(f"{scenario.controller}_controller", controller)

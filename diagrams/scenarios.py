@@ -146,13 +146,16 @@ class Scenario:
     is only recorded; see docs/architecture.md, "Tearing and force limits"). sensor: the
     haptic sensor model.
     policy_seed: which training seed's sphere policy the `haptic` and `penalty` controllers
-    use (`models/policies/<name>/seed_<policy_seed>/`).
+    use (`models/policies/<name>/seed_<policy_seed>/`). policy: the `<name>` in place of the
+    controller's own (`haptic_sphere`, `force_penalty`), e.g. `haptic_sphere_cloth`, the
+    policy fine-tuned on the cloth (`training/finetune_on_cloth.py`); empty: the controller's.
     """
 
     task: str = ""
     controller: str = "haptic"
     seed: int = 0
     policy_seed: int = 0
+    policy: str = ""
     limb: LimbConfig = field(default_factory=LimbConfig)
     garment: GarmentConfig = field(default_factory=GarmentConfig)
     cloth: ClothParams = field(default_factory=ClothParams)
@@ -215,11 +218,17 @@ def load_scenario(
             f"{scenario.sensor.time_constant}, {scenario.sensor.noise}"
         )
     if scenario.controller in CONTROLLER_POLICIES:
-        name, policy_seed = CONTROLLER_POLICIES[scenario.controller], scenario.policy_seed
-        if policy_seed < 0 or not policy_directory(name, policy_seed).is_dir():
+        name = scenario.policy or CONTROLLER_POLICIES[scenario.controller]
+        policy_seed = scenario.policy_seed
+        try:
+            directory = policy_directory(name, max(policy_seed, 0))
+        except ValueError as error:
+            raise ScenarioError(f"policy {name!r}: {error}") from None
+        if policy_seed < 0 or not directory.is_dir():
+            where = f" ({directory} not found)" if policy_seed >= 0 else ""
             raise ScenarioError(
-                f"policy_seed {policy_seed}: no trained {name} policy for it; shipped seeds: "
-                f"{', '.join(map(str, SHIPPED_SEEDS))}"
+                f"policy_seed {policy_seed}: no trained {name} policy for it{where}; shipped "
+                f"seeds: {', '.join(map(str, SHIPPED_SEEDS))}"
             )
     return scenario
 

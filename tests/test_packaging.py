@@ -13,6 +13,9 @@ FORBIDDEN = {
     "models": {"diagrams", "training", "systems"},
     "training": {"diagrams"},
 }
+# Modules allowed some of their package's forbidden imports: fine-tuning on the cloth runs
+# the dressing Diagram's gymnasium env; the funnel is trained apart from it.
+EXCEPTIONS = {"training/finetune_on_cloth.py": {"diagrams"}}
 
 
 @pytest.mark.parametrize("package", ["systems", "diagrams", "models", "training"])
@@ -24,11 +27,14 @@ def test_package_imports(package):
 def test_dependencies_point_one_way(package):
     offenders = []
     for path in (REPO_ROOT / package).rglob("*.py"):
+        forbidden = FORBIDDEN[package] - EXCEPTIONS.get(
+            path.relative_to(REPO_ROOT).as_posix(), set()
+        )
         for node in ast.walk(ast.parse(path.read_text())):
             names = []
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 names = [node.module]
-            offenders += [f"{path}: {n}" for n in names if n.split(".")[0] in FORBIDDEN[package]]
+            offenders += [f"{path}: {n}" for n in names if n.split(".")[0] in forbidden]
     assert not offenders, offenders

@@ -86,3 +86,11 @@ def test_unknown_controller_is_rejected():
 def test_bad_scenario_text_is_a_scenario_error():
     with pytest.raises(ScenarioError, match="bad scenario_text"):
         load_scenario("tube", scenario_text="no_such_field: 1")
+
+
+def test_a_policy_override_names_a_trained_policy():
+    with pytest.raises(ScenarioError, match="no trained haptic_sphere_none policy"):
+        load_scenario("tube", scenario_text="policy: haptic_sphere_none")
+    with pytest.raises(ScenarioError, match="policy '../x'"):
+        load_scenario("tube", scenario_text="policy: ../x")
+    assert load_scenario("tube", scenario_text="policy: force_penalty").policy == "force_penalty"
