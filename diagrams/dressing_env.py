@@ -95,7 +95,7 @@ from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
 from diagrams.dressing import VELOCITY_INPUTS, DressingHandles, MakeDressingDiagram
-from diagrams.scenarios import Scenario, ScenarioError, load_scenario
+from diagrams.scenarios import Scenario, ScenarioError, load_scenario, use_garment_description
 from diagrams.trial import _json_able
 from models.policy import SpherePolicy, policy_directory
 from systems.haptic_policy import sphere_policy_observations
@@ -284,9 +284,7 @@ class DressingEnv(DrakeGymEnv):
         if garment is not None:
             if not Path(garment).is_file():
                 raise ScenarioError(f"garment description not found: {garment}")
-            scenario.garment.description = str(Path(garment).resolve())
-            scenario.garment.route = []
-            scenario.garment.pinned = []
+            use_garment_description(scenario, garment)
         self._scenario = scenario
         self._action_mode = action_mode
         self._observation_mode = observation_mode

@@ -242,3 +242,13 @@ def test_clip_rows_clips_like_the_funnel_and_keeps_clipped_rows():
     clipped = clip_velocity(velocities, 1.0)
     np.testing.assert_allclose(clip_rows(velocities, 1.0), clipped, rtol=1e-12, atol=0)
     np.testing.assert_array_equal(clip_rows(clipped, 1.0), clipped)
+
+
+def test_a_garment_description_replaces_the_tasks_garment():
+    description = REPO_ROOT / "models" / "garment_descriptions" / "tshirt_m.yaml"
+    if not (REPO_ROOT.parent / "shared" / "garments" / "tshirt_m.obj").is_file():
+        pytest.skip("the author's garments (../shared/garments) are not here")
+    dut = DressingEnv(task="tshirt", garment=description, scenario_text=SHORT + "\nf_max: 1.0")
+    observation, _ = dut.reset(seed=0)
+    assert dut.scenario.garment.description == str(description)
+    assert observation.shape == (6,) and np.all(np.isfinite(observation))
