@@ -72,19 +72,20 @@ class InitialState:
 class TaskStates:
     """A task's limb and settled garment, and its initial states drawn as a batch draws them."""
 
-    def __init__(self, scenario: Scenario):
-        if scenario.garment.random_orientation:
+    def __init__(self, scenario: Scenario, trial_index: int | None = None):
+        """`trial_index`: the one trial whose garment is drawn (a garment drawn anew in
+        every trial, the tube's orientation); None for a garment that hangs the same in
+        every trial (then any trial's state can be drawn)."""
+        if scenario.garment.random_orientation and trial_index is None:
             raise ScenarioError("task checks need a garment that hangs the same in every trial")
         self.scenario = scenario
-        rng = np.random.default_rng(0)
+        seed = 0 if trial_index is None else trial_seed(0, scenario.task, trial_index)
+        rng = np.random.default_rng(seed)
         self.garment: Garment = make_garment(scenario.garment, rng)[0]
         self.limb = _add_limb(DiagramBuilder(), scenario, self.garment, rng)
         self.cloth_params = garment_cloth_params(scenario, self.garment)
         self._context = self.limb.geometry.CreateDefaultContext()
         self.positions: np.ndarray = self._settle(self.geometry_at(self.limb.q_rest)[0])
-        plant = self.limb.plant
-        self.joint_names = [plant.get_joint(j).name() for j in plant.GetJointIndices()]
-        self.position_names = _position_names(plant)
 
     def _settle(self, capsules: np.ndarray) -> np.ndarray:
         """Cloth positions (N, 3) [m] after the settling time at the pins, around the
@@ -136,15 +137,6 @@ class TaskStates:
         lower = plant.GetPositionLowerLimits()[indices]
         upper = plant.GetPositionUpperLimits()[indices]
         return indices, np.array(axes), lower, upper
-
-
-def _position_names(plant) -> list[str]:
-    names = [""] * plant.num_positions()
-    for index in plant.GetJointIndices():
-        joint = plant.get_joint(index)
-        for k in range(joint.num_positions()):
-            names[joint.position_start() + k] = joint.name()
-    return names
 
 
 def points_to_segments(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -375,25 +367,25 @@ def run_check(task_name: str, count: int = DEFAULT_STATES, scenario_text: str = 
     return {"task": task_name, "states": count, "batch_seed": 0, **check}
 
 
-def draw_states(task: TaskStates, states: list[InitialState], path: Path, title: str) -> None:
-    """PNG of the settled garment with the limb of each state, each seen from the front
-    (along +y) and from the side (along -x): 3 rows of 2 states."""
+def draw_states(pairs: list[tuple[TaskStates, InitialState]], path: Path, title: str) -> None:
+    """PNG of each (settled garment, limb state) pair, each seen from the front (along +y)
+    and from the side (along -x): 3 rows of 2 states."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    triangles = task.positions[task.garment.faces]
-    limb_points = np.concatenate([s.capsules[:, :6].reshape(-1, 3) for s in states])
-    everything = np.concatenate([task.positions, limb_points])
+    limb_points = [state.capsules[:, :6].reshape(-1, 3) for _, state in pairs]
+    everything = np.concatenate([task.positions for task, _ in pairs] + limb_points)
     low, high = everything.min(axis=0), everything.max(axis=0)
     centre, half = (low + high) / 2, np.max(high - low) / 2 * 1.02
     figure = plt.figure(figsize=(16, 12), dpi=80)
     views = ((5, -90, "front"), (5, 0, "side"))
-    for panel in range(2 * len(states)):
+    for panel in range(2 * len(pairs)):
         number, (elevation, azimuth, view) = panel // 2, views[panel % 2]
-        state = states[number]
+        task, state = pairs[number]
+        triangles = task.positions[task.garment.faces]
         axes = figure.add_subplot(3, 4, panel + 1, projection="3d")
         axes.computed_zorder = False
         axes.add_collection3d(
@@ -408,6 +400,9 @@ def draw_states(task: TaskStates, states: list[InitialState], path: Path, title:
             ring = task.loop_points(name)
             axes.plot(*np.vstack([ring, ring[:1]]).T, color="purple", linewidth=1.5)
         for a0, a1, a2, b0, b1, b2, radius in state.capsules:
+            if np.hypot(b0 - a0, np.hypot(b1 - a1, b2 - a2)) < 1e-9:  # a sphere
+                axes.scatter(a0, a1, a2, color="#d62728", s=(radius * 250) ** 2, alpha=0.9)
+                continue
             axes.plot(
                 [a0, b0],
                 [a1, b1],
@@ -443,20 +438,28 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--states must be >= 1, got {args.states}")
     try:
         scenario = load_scenario(args.task, scenario_text=args.scenario_text)
-        task = TaskStates(scenario)
+        check = CHECK_FUNCTIONS.get(scenario.task)
+        if check is None and args.picture is None:
+            raise ScenarioError(f"task {args.task!r} has no check; known: {', '.join(CHECKS)}")
+        drawn_anew = scenario.garment.random_orientation
+        task = None if drawn_anew else TaskStates(scenario)
     except ScenarioError as error:
         parser.error(str(error))
-    states = [task.draw(index) for index in range(max(args.states, PICTURE_STATES))]
     result = {"task": args.task, "states": args.states, "batch_seed": 0}
-    if scenario.task in CHECK_FUNCTIONS:
-        result.update(CHECK_FUNCTIONS[scenario.task](task, states[: args.states]))
+    if check is not None:
+        states = [task.draw(index) for index in range(args.states)]
+        result.update(check(task, states))
     else:
-        result["passed"] = None  # no property of the initial states is named for this task
+        result["passed"] = None  # the paper names no property of this task's initial states
     if args.picture is not None:
+        if drawn_anew:  # each trial's garment is drawn (and settled) anew
+            tasks = [TaskStates(scenario, index) for index in range(PICTURE_STATES)]
+        else:
+            tasks = [task] * PICTURE_STATES
+        pairs = [(each, each.draw(index)) for index, each in enumerate(tasks)]
         args.picture.parent.mkdir(parents=True, exist_ok=True)
         draw_states(
-            task,
-            states[:PICTURE_STATES],
+            pairs,
             args.picture,
             f"{args.task}: 6 drawn initial states (trials 0-5 of batch seed 0), garment "
             f"settled {scenario.timing.settle:g} s around the limb at rest; route loops purple",

@@ -82,7 +82,7 @@ def test_distances_to_segments():
 def test_a_task_without_a_named_property_is_refused_or_reported(capsys):
     with pytest.raises(SystemExit):
         main(["--task", "tube", "--states", "2", "--json"])
-    assert "same in every trial" in capsys.readouterr().err
+    assert "has no check" in capsys.readouterr().err
 
 
 @pytest.mark.slow
