@@ -1,8 +1,9 @@
 """Speed of `clothnav/Dressing-v0` against the dressing Diagram's own trial:
 `python benchmarks/dressing_env.py`.
 
-On one core, the control phase of one trial (default: the T-shirt, seed 0) is run `--repeats`
-times each way, alternating: (a) the dressing Diagram under a Simulator, as `run_trial` runs
+On one core, the control phase of one trial (default: the T-shirt, seed 0, a force above
+F_max only recorded so that the trial runs long) is run `--repeats` times each way,
+alternating: (a) the dressing Diagram under a Simulator, as `run_trial` runs
 it, from the start of control until the trial monitor decides; (b) the env, `action_mode=
 "leading"`, `observation_mode="funnel"`, with the shipped sphere policy choosing the leading
 sensor's action from the rows the Diagram's controller sees, so that both runs make the
@@ -34,15 +35,19 @@ from diagrams.scenarios import ScenarioError, known_tasks, load_scenario  # noqa
 from models.policy import SpherePolicy, policy_directory  # noqa: E402
 from systems.haptic_policy import sphere_policy_observations  # noqa: E402
 
+# A force above F_max is only recorded, so that the trial runs its course (a speed
+# measurement needs many control steps, whatever the outcome).
+BENCHMARK_TEXT = "overforce_ends_trial: false"
 
-def diagram_control(task: str, seed: int) -> tuple[int, float, str]:
+
+def diagram_control(task: str, seed: int, scenario_text: str) -> tuple[int, float, str]:
     """Control steps, wall seconds of the control phase, and the outcome of one trial."""
-    scenario = load_scenario(task, seed=seed)
+    scenario = load_scenario(task, seed=seed, scenario_text=scenario_text)
     diagram, handles = MakeDressingDiagram(scenario)
     simulator = Simulator(diagram)
     simulator.set_monitor(handles.monitor.monitor)
     timing, step = scenario.timing, scenario.control.time_step
-    simulator.AdvanceTo(timing.settle + timing.interpolation - 0.5 * step)
+    simulator.AdvanceTo(timing.settle + timing.interpolation)
     start_time = simulator.get_context().get_time()
     start = time.perf_counter()
     simulator.AdvanceTo(timing.settle + timing.interpolation + timing.control + step)
@@ -80,14 +85,14 @@ def env_control(env: DressingEnv, policy: SpherePolicy, seed: int) -> tuple[int,
             return steps, seconds, "success" if info["success"] else str(info["failure"])
 
 
-def benchmark(task: str, seed: int, repeats: int) -> dict:
+def benchmark(task: str, seed: int, repeats: int, scenario_text: str = BENCHMARK_TEXT) -> dict:
     """The JSON record of the module docstring."""
-    env = DressingEnv(task=task)
+    env = DressingEnv(task=task, scenario_text=scenario_text)
     policy = SpherePolicy.load(policy_directory("haptic_sphere"))
     env_control(env, policy, seed)  # compile and warm caches
     diagram_rates, env_rates, outcomes, counts = [], [], set(), set()
     for _ in range(repeats):
-        steps, seconds, outcome = diagram_control(task, seed)
+        steps, seconds, outcome = diagram_control(task, seed, scenario_text)
         diagram_rates.append(steps / seconds)
         counts.add(steps)
         outcomes.add(outcome)
@@ -116,11 +121,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", default="tshirt", help=f"one of: {', '.join(known_tasks())}")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--scenario_text", default=BENCHMARK_TEXT, help=f"default: {BENCHMARK_TEXT!r}"
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
     try:
-        record = benchmark(args.task, args.seed, args.repeats)
+        record = benchmark(args.task, args.seed, args.repeats, args.scenario_text)
     except ScenarioError as error:
         parser.error(str(error))
     print(json.dumps(record))
