@@ -228,7 +228,7 @@ def load_scenario(
             where = f" ({directory} not found)" if policy_seed >= 0 else ""
             raise ScenarioError(
                 f"policy_seed {policy_seed}: no trained {name} policy for it{where}; shipped "
-                f"seeds: {', '.join(map(str, SHIPPED_SEEDS))}"
+                f"seeds: {', '.join(map(str, SHIPPED_SEEDS.get(name, ()))) or 'none'}"
             )
     return scenario
 

@@ -3,8 +3,12 @@
 `HapticSpherePolicy` is the proposed controller (paper, section III-B): each sensor asks
 the sphere policy, trained on the funnel, for a velocity from its own observation
 `[target - x, normalized force]`; the leading sensor's target comes from the guide path,
-the trailing sensors' targets are their own positions. `LinearController` is Baseline 1:
-the leading sensor heads straight for its target at a fixed speed, blind to forces.
+the trailing sensors' targets are their own positions. The shipped policies work in a frame
+built from each observation (`models/policy.py`), so a trailing sensor that feels no force
+stays exactly still and one that does moves along its force, whatever the limb's
+orientation. `LinearController` is Baseline 1: the leading sensor heads straight for its
+target at a fixed speed (in the scenarios, the proposed controller's top speed on the task,
+`length_scale` times the policy's action bound), blind to forces.
 """
 
 from __future__ import annotations

@@ -54,7 +54,7 @@ def test_controller_and_seed_arguments_win():
 
 def test_policy_seed_picks_a_trained_policy_or_is_refused():
     assert load_scenario("tube").policy_seed == 0
-    last = SHIPPED_SEEDS[-1]
+    last = SHIPPED_SEEDS["haptic_sphere"][-1]
     assert (
         load_scenario("tube", policy_seed=last, scenario_text="policy_seed: 7").policy_seed == last
     )

@@ -11,8 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from models.policy import (
     FORMAT_VERSION,
-    SHIPPED_POLICIES,
-    SHIPPED_SEEDS,
+    SHIPPED,
     PolicyFormatError,
     SpherePolicy,
     canonical_frame,
@@ -236,8 +235,7 @@ def test_a_directory_of_seeds_loads_seed_0(tmp_path):
     assert SpherePolicy.load(tmp_path).metadata == SpherePolicy.load(tmp_path / "seed_0").metadata
 
 
-@pytest.mark.parametrize("seed", SHIPPED_SEEDS)
-@pytest.mark.parametrize("name", SHIPPED_POLICIES)
+@pytest.mark.parametrize(("name", "seed"), SHIPPED)
 def test_shipped_policies_load_and_record_their_funnel_score(name, seed):
     dut = SpherePolicy.load(policy_directory(name, seed))
     assert dut.metadata["name"] == name

@@ -92,7 +92,7 @@ def test_acceptance_checks_fail_a_biased_policy(tmp_path, capsys):
     assert result["checks"]["zero_input_speed"]["value"] == pytest.approx(0.8)
 
 
-@pytest.mark.parametrize("seed", SHIPPED_SEEDS)
+@pytest.mark.parametrize("seed", SHIPPED_SEEDS["haptic_sphere"])
 def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
     directory = policy_directory("haptic_sphere", seed)
     assert main(["--policy", str(directory), "--checks", "--json"]) == 0
@@ -101,7 +101,7 @@ def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
     assert result["haptics_blind"]["behind_wall_success_rate"] < 0.5
 
 
-@pytest.mark.parametrize("seed", SHIPPED_SEEDS)
+@pytest.mark.parametrize("seed", SHIPPED_SEEDS["force_penalty"])
 def test_shipped_penalty_policy_meets_the_checks_that_apply(seed, capsys):
     directory = policy_directory("force_penalty", seed)
     if SpherePolicy.load(directory).frame == "world":
