@@ -105,9 +105,10 @@ class FunnelTask:
         return self.step_length / self.reference_step_length
 
 
-# Baseline 2. A weight of 10 trained a policy indistinguishable from the proposed one on the
-# funnel; at 50 the force cost outweighs the distance cost of a typical contact, as in the paper.
-PENALTY_TASK = FunnelTask(force_penalty_weight=50.0, terminate_on_deep_penetration=False)
+# Baseline 2. The weight is fixed by the rule in training/train.py's docstring (the smallest
+# swept weight keeping funnel success >= 0.95 with at most half the proposed policy's
+# behind-wall force), applied by training/penalty_sweep.py: results/penalty_weight/.
+PENALTY_TASK = FunnelTask(force_penalty_weight=10.0, terminate_on_deep_penetration=False)
 
 
 def funnel_penetration(

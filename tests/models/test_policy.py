@@ -239,7 +239,7 @@ def test_a_directory_of_seeds_loads_seed_0(tmp_path):
 def test_shipped_policies_load_and_record_their_funnel_score(name, seed):
     dut = SpherePolicy.load(policy_directory(name, seed))
     assert dut.metadata["name"] == name
-    assert dut.metadata["frame"] in ("canonical", "world")
+    assert dut.metadata["frame"] == "canonical"
     assert dut.metadata["training"]["seed"] == seed
     assert (
         dut.metadata["training"]["iterations"] * dut.metadata["training"]["steps_per_iteration"]

@@ -104,8 +104,6 @@ def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
 @pytest.mark.parametrize("seed", SHIPPED_SEEDS["force_penalty"])
 def test_shipped_penalty_policy_meets_the_checks_that_apply(seed, capsys):
     directory = policy_directory("force_penalty", seed)
-    if SpherePolicy.load(directory).frame == "world":
-        pytest.skip("Baseline 2 of before issue 11 (world frame), retrained in the next landing")
     main(["--policy", str(directory), "--checks", "--json"])
     checks = json.loads(capsys.readouterr().out)["checks"]
     assert checks["behind_wall_success_rate"]["pass"] is None  # required of the proposed only

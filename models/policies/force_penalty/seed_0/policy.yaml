@@ -2,19 +2,20 @@ format_version: 2
 name: force_penalty
 variant: penalty
 weights: weights.npz
-frame: world
-frame_description: the MLP reads the observation and returns the velocity in world axes (the Baseline
-  2 of before issue 11, kept until its retraining lands)
+frame: canonical
+frame_description: e1 = unit target offset (the force's direction at zero offset), e2 = unit part of the
+  force orthogonal to e1 (zero where undefined); the MLP reads (offset.e1, force.e1, force.e2) and returns
+  the velocity along e1 and e2, sign-averaged over e2 and with the output at zero input subtracted (models/policy.py)
 architecture:
   observation_size: 6
+  action_size: 3
+  network_inputs: 3
   hidden_sizes:
   - 32
   - 32
   activation: tanh
-  action_size: 3
-  output: 'linear: the mean of a diagonal Gaussian (log_std also stored, unused)'
-  network_inputs: 6
-  network_outputs: 3
+  network_outputs: 2
+  output: 'linear: the mean of a diagonal Gaussian in world axes (log_std also stored, unused)'
 observation:
   layout:
   - target_x - x [m]
@@ -26,7 +27,7 @@ observation:
   force: (d / r) n in the funnel; f / F_max on a limb
   scaling: 'none: the network reads the observation as is'
 action_bound: 1.0
-action_clipping: each component to [-bound, bound], then the norm to bound
+action_clipping: the norm to bound
 time_step: 0.1
 sphere_radius: 0.2
 limb_transfer: 'act() works in funnel units (sphere radius 0.2 m, velocities in funnel m/s). On a limb
@@ -47,7 +48,7 @@ task:
   max_episode_steps: 1000
   start_half_width: 0.5
   reference_step_length: 0.1
-  force_penalty_weight: 50.0
+  force_penalty_weight: 10.0
   terminate_on_deep_penetration: false
 funnel:
   shape: frustum wall, throat ring centred on the target, axis through it
@@ -67,13 +68,14 @@ training:
   steps_per_iteration: 4000
   parallel_envs: 100
   seed: 0
+  frame: canonical
   gamma: 0.99
   gae_lambda: 0.95
   target_kl: 0.01
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 193.0
+  wall_seconds: 903.3
   torch_threads: 1
 library_versions:
   python: 3.11.7
@@ -91,14 +93,16 @@ funnel_evaluation:
     throat_radius: 0.3
     mouth_radius: 1.0
     length: 1.0
-  success_rate: 0.924
-  deep_penetration_rate: 0.034
-  timeout_rate: 0.042
-  mean_steps_to_target: 6.6352813852813854
-  mean_time_to_target: 0.6635281385281386
-  mean_speed: 0.6583712406741574
-  mean_peak_force: 0.1852877140045166
-  behind_wall_success_rate: 0.7602739726027398
+  success_rate: 1.0
+  deep_penetration_rate: 0.0
+  timeout_rate: 0.0
+  mean_steps_to_target: 5.03
+  mean_time_to_target: 0.503
+  mean_speed: 0.9946221306805721
+  mean_peak_force: 0.14436975121498108
+  mean_force: 0.01954588347791923
+  behind_wall_success_rate: 1.0
+  behind_wall_mean_force: 0.04913265219507359
   behind_wall_share: 0.292
   haptics_blind:
     success_rate: 0.71
@@ -108,4 +112,6 @@ funnel_evaluation:
     mean_time_to_target: 0.4142253521126761
     mean_speed: 1.0
     mean_peak_force: 0.27882489562034607
+    mean_force: 0.17934131371916628
     behind_wall_success_rate: 0.00684931506849315
+    behind_wall_mean_force: 0.5244577220620876
