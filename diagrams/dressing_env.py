@@ -346,6 +346,11 @@ class DressingEnv(DrakeGymEnv):
         self.info_handler = self._info
 
     @property
+    def meshcat(self):
+        """The Meshcat of `render_mode="human"` (None otherwise)."""
+        return self._meshcat
+
+    @property
     def scenario(self) -> Scenario:
         """The current episode's scenario (the constructor's before the first reset)."""
         return self._episode.scenario
@@ -371,6 +376,10 @@ class DressingEnv(DrakeGymEnv):
     def _make_simulator(self, generator) -> Simulator:
         # The trial seed, not Drake's `generator`, draws the initial condition.
         scenario = self._next_scenario
+        if self._meshcat is not None:
+            # The new episode's Diagram draws its own scene and adds its own slider.
+            self._meshcat.Delete()
+            self._meshcat.DeleteAddedControls()
         diagram, handles = MakeDressingEnvDiagram(
             scenario, self._action_mode, self._observation_mode, self._meshcat
         )

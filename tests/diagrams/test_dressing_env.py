@@ -252,3 +252,13 @@ def test_a_garment_description_replaces_the_tasks_garment():
     observation, _ = dut.reset(seed=0)
     assert dut.scenario.garment.description == str(description)
     assert observation.shape == (6,) and np.all(np.isfinite(observation))
+
+
+def test_human_rendering_draws_every_episode_into_one_meshcat():
+    dut = DressingEnv(task="tube", scenario_text=SHORT, render_mode="human")
+    for seed in (0, 1):
+        dut.reset(seed=seed)
+        dut.step(np.zeros(3))
+        dut.render()
+    assert dut.metadata["render_modes"] == ["human"]
+    assert dut.meshcat.HasPath("/drake/limb")
