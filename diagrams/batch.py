@@ -256,7 +256,7 @@ def parse_frictions(text: str) -> list[float]:
 def spec_scenario(spec: TrialSpec):
     """The scenario of `spec`: its task, controller, seed, override and friction."""
     # Imported here so that worker processes have set their thread limits first.
-    from diagrams.scenarios import load_scenario
+    from diagrams.scenarios import load_scenario, validate_scenario
 
     scenario = load_scenario(
         spec.task,
@@ -267,6 +267,7 @@ def spec_scenario(spec: TrialSpec):
     )
     if spec.friction is not None:
         scenario.cloth.friction = spec.friction
+        validate_scenario(scenario)
     return scenario
 
 

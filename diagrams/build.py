@@ -18,6 +18,7 @@ from diagrams.scenarios import (
     known_tasks,
     load_scenario,
     use_garment_description,
+    validate_scenario,
 )
 
 
@@ -48,20 +49,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.no_meshcat and args.record is not None:
         parser.error("--record needs Meshcat; drop --no-meshcat")
-    if args.garment is not None and not args.garment.is_file():
-        parser.error(f"garment description not found: {args.garment}")
     try:
         scenario = load_scenario(
             args.task, controller=args.controller, seed=args.seed, scenario_text=args.scenario_text
         )
-    except ScenarioError as error:
-        parser.error(str(error))
-    if args.garment is not None:
-        use_garment_description(scenario, args.garment)
-
-    try:
+        if args.garment is not None:
+            use_garment_description(scenario, args.garment)
+            validate_scenario(scenario)
+        # A bad garment, limb or policy file is found while building.
         return _run(args, scenario)
-    except ScenarioError as error:  # a bad garment, limb or policy file found while building
+    except ScenarioError as error:
         print(f"build.py: error: {error}", file=sys.stderr)
         return 2
 

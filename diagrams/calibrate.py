@@ -56,6 +56,7 @@ from diagrams.scenarios import (
     known_tasks,
     load_scenario,
     use_garment_description,
+    validate_scenario,
 )
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -371,9 +372,11 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.task, scenario_text=args.scenario_text)
         if args.garment is not None:
             use_garment_description(scenario, args.garment)
+            validate_scenario(scenario)
         record = probe_record(scenario, use_cache=not args.no_cache)
     except ScenarioError as error:
-        parser.error(str(error))
+        print(f"calibrate.py: error: {error}", file=sys.stderr)
+        return 2
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         shipped = {name: value for name, value in record.items() if name != "source"}

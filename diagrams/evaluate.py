@@ -45,7 +45,6 @@ from diagrams.batch import (
     run_dressing_trial,
     spec_scenario,
     spec_scenario_text,
-    sweep_override,
 )
 from diagrams.report import write_reports
 
@@ -159,6 +158,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--address", help="Ray cluster address, with --backend ray (default: a local cluster)"
     )
+    parser.add_argument(
+        "--scenario_text", default="", help="YAML overriding scenario fields of every trial"
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as one line")
     parser.add_argument(
         "--trial-timeout",
@@ -194,6 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             trials,
             args.seed,
             frictions,
+            args.scenario_text,
             sweep_field=field_of_spec,
             sweep_values=sweep_values,
             policy_seeds=policy_seeds,
@@ -205,21 +208,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         default_out = "friction"
     out = args.out or Path("results") / default_out
 
-    from diagrams.scenarios import CONTROLLERS, ScenarioError, known_tasks, load_scenario
+    from diagrams.scenarios import ScenarioError
 
-    unknown_tasks = [task for task in tasks if task not in known_tasks()]
-    if unknown_tasks:
-        parser.error(f"unknown tasks {unknown_tasks}; known: {', '.join(known_tasks())}")
-    if field_of_spec:
-        for task in tasks:
-            for value in sweep_values:
-                try:
-                    load_scenario(task, scenario_text=sweep_override(field_of_spec, value))
-                except (ScenarioError, ValueError, TypeError) as error:
-                    parser.error(f"--sweep {field_of_spec}={value!r} on task {task}: {error}")
-    unknown_controllers = [name for name in controllers if name not in CONTROLLERS]
-    if unknown_controllers:
-        parser.error(f"unknown controllers {unknown_controllers}; known: {', '.join(CONTROLLERS)}")
+    # Every scenario of the batch is checked at the door, before any trial runs.
+    try:
+        cells = {(s.task, s.controller, s.friction, repr(s.sweep_value)): s for s in specs}
+        for spec in cells.values():
+            spec_scenario(spec)
+    except (ScenarioError, BatchError) as error:
+        print(f"evaluate.py: error: {error}", file=sys.stderr)
+        return 2
     config = {
         "tasks": tasks,
         "controllers": controllers,

@@ -3,16 +3,23 @@
 A scenario is everything one trial needs: the task, the controller, the seed from which
 every random initial condition is drawn, the limb, the garment (generated or described by
 a garment description YAML), the cloth material, F_max, the control parameters and the
-trial timing. `load_scenario` reads a named scenario with Drake's `yaml_load_typed` and
-applies a YAML override on top of it, the way `--scenario_text` does on the command line.
+trial timing. `load_scenario` reads a named scenario with Drake's `yaml_load_typed`,
+applies a YAML override on top of it, the way `--scenario_text` does on the command line,
+and checks every value against `RULES` (`validate_scenario`): a bad value is a
+`ScenarioError` naming the field, the value and what is allowed.
 """
 
-from dataclasses import dataclass, field
+import math
+import types
+import typing
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from models.garments import GENERATORS
+from models.manipulators import MANIPULATOR_NAMES, manipulator_path
 from models.policy import CONTROLLER_POLICIES, SHIPPED_SEEDS, policy_directory
 from systems.cloth import ClothParams
 from systems.force_binner import DEFAULT_SENSOR_TIME_CONSTANT
@@ -168,6 +175,328 @@ class Scenario:
     timing: TimingConfig = field(default_factory=TimingConfig)
 
 
+# ---------------------------------------------------------------------------------------------
+# Validation: one rule per field of the schema, by its dotted path
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Number:
+    """A finite number in [low, high] (`open_low`/`open_high`: the bound itself excluded)."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    open_low: bool = False
+    open_high: bool = False
+
+    def allowed(self) -> str:
+        if self.low == -math.inf and self.high == math.inf:
+            return "any finite number"
+        left = "(" if self.open_low or self.low == -math.inf else "["
+        right = ")" if self.open_high or self.high == math.inf else "]"
+        low, high = (f"{b:.6g}" if isinstance(b, float) else str(b) for b in (self.low, self.high))
+        return f"a finite number in {left}{low}, {high}{right}"
+
+    def problem(self, value) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return "not a number"
+        if not math.isfinite(value):
+            return "not finite"
+        below = value <= self.low if self.open_low else value < self.low
+        above = value >= self.high if self.open_high else value > self.high
+        return "out of range" if below or above else None
+
+
+POSITIVE = Number(0.0, open_low=True)
+NON_NEGATIVE = Number(0.0)
+FINITE = Number()
+
+
+@dataclass(frozen=True)
+class Vector:
+    """`size` numbers, each allowed by `entry`."""
+
+    size: int
+    entry: Number = FINITE
+
+    def allowed(self) -> str:
+        return f"a list of {self.size} numbers, each {self.entry.allowed()}"
+
+    def problem(self, value) -> str | None:
+        if not isinstance(value, list) or len(value) != self.size:
+            return f"not a list of {self.size}"
+        return next((p for p in map(self.entry.problem, value) if p), None)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Two finite numbers [lower, upper] with lower <= upper."""
+
+    def allowed(self) -> str:
+        return "[lower, upper], finite, lower <= upper"
+
+    def problem(self, value) -> str | None:
+        problem = Vector(2).problem(value)
+        return problem or (None if value[0] <= value[1] else "lower above upper")
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One of `options`."""
+
+    options: tuple[str, ...]
+
+    def allowed(self) -> str:
+        return f"one of {', '.join(self.options)}"
+
+    def problem(self, value) -> str | None:
+        return None if value in self.options else "unknown"
+
+
+@dataclass(frozen=True)
+class Anything:
+    """Any value of the field's type (names checked when the scenario is built)."""
+
+    def allowed(self) -> str:
+        return "any"
+
+    def problem(self, value) -> str | None:
+        return None
+
+
+@dataclass(frozen=True)
+class ExistingFile:
+    """The path of an existing file ending in one of `suffixes`, or empty when `optional`."""
+
+    suffixes: tuple[str, ...]
+    optional: bool = True
+
+    def allowed(self) -> str:
+        return f"{'empty or ' if self.optional else ''}an existing {'/'.join(self.suffixes)} file"
+
+    def problem(self, value) -> str | None:
+        if value == "" and self.optional:
+            return None
+        path = Path(value)
+        return None if path.suffix.lower() in self.suffixes and path.is_file() else "not found"
+
+
+@dataclass(frozen=True)
+class Limb:
+    """A shipped limb's name or an existing .sdf/.urdf file (`manipulator_path`)."""
+
+    def allowed(self) -> str:
+        return f"one of {', '.join(MANIPULATOR_NAMES)} or an existing .sdf/.urdf file"
+
+    def problem(self, value) -> str | None:
+        try:
+            manipulator_path(value)
+        except ValueError:
+            return "unknown"
+        return None
+
+
+@dataclass(frozen=True)
+class Each:
+    """A mapping whose every value is allowed by `rule`."""
+
+    rule: Number | Bounds
+
+    def allowed(self) -> str:
+        return f"a mapping of names to {self.rule.allowed()}"
+
+    def problem(self, value) -> str | None:
+        return next((p for p in map(self.rule.problem, value.values()) if p), None)
+
+
+@dataclass(frozen=True)
+class ZeroOr:
+    """0 (meaning a default), or a number allowed by `rule`."""
+
+    rule: Number
+
+    def allowed(self) -> str:
+        return f"0 (the default) or {self.rule.allowed()}"
+
+    def problem(self, value) -> str | None:
+        return None if value == 0 and not isinstance(value, bool) else self.rule.problem(value)
+
+
+# A cloth step costs `substeps` constraint sweeps: 200 (20 times the tasks' 10; the stiffest
+# task, the tube, takes 20) makes a T-shirt trial last tens of minutes on one core.
+MAX_SUBSTEPS = 200
+# Generated garments, edges per metre: at 10 the tube is 8 edges around (its generator's
+# floor); at 200 (5 mm edges, the cloth's `thickness`) a T-shirt has 16 times the vertices
+# of its default 50.
+RESOLUTION = ZeroOr(Number(10.0, 200.0))
+
+# Every field of `Scenario`, by dotted path: adding a field to the schema means adding its
+# rule here (tests/diagrams/test_scenarios.py fails for a field without one).
+RULES = {
+    "task": Anything(),
+    "controller": Choice(CONTROLLERS),
+    "seed": Number(0, 2**32 - 1),  # a 32-bit word, as batch.trial_seed draws them
+    "policy": Anything(),  # a trained policy's name, checked for its folder
+    "policy_seed": NON_NEGATIVE,  # a shipped policy of that seed is checked for too
+    "f_max": ZeroOr(POSITIVE),
+    "f_max_scale": POSITIVE,
+    "strain_limit": POSITIVE,
+    "overforce_ends_trial": Anything(),
+    "sensor.time_constant": NON_NEGATIVE,
+    "sensor.noise": NON_NEGATIVE,
+    "limb.model": Limb(),
+    "limb.base_translation": Vector(3),
+    "limb.base_rpy_deg": Vector(3),
+    "limb.position_limits": Each(Bounds()),
+    "limb.leading_body": Anything(),
+    "limb.sensor_spacing": POSITIVE,
+    "limb.rest_pose": Each(FINITE),
+    "limb.revolute_range": NON_NEGATIVE,
+    "limb.prismatic_range": NON_NEGATIVE,
+    "limb.joint_ranges": Each(NON_NEGATIVE),
+    "garment.generator": Anything(),
+    "garment.resolution": RESOLUTION,
+    "garment.description": ExistingFile((".yaml", ".yml")),
+    "garment.translation": Vector(3),
+    "garment.rpy_deg": Vector(3),
+    "garment.random_orientation": Anything(),
+    "garment.route": Anything(),
+    "garment.pinned": Anything(),
+    "cloth.time_step": POSITIVE,
+    "cloth.substeps": Number(1, MAX_SUBSTEPS),
+    "cloth.stretch_compliance": NON_NEGATIVE,
+    "cloth.bending_compliance": NON_NEGATIVE,
+    "cloth.max_bending_interval": Number(1, MAX_SUBSTEPS),
+    "cloth.damping": NON_NEGATIVE,
+    "cloth.friction": NON_NEGATIVE,
+    "cloth.thickness": NON_NEGATIVE,
+    "cloth.self_collision": Anything(),
+    "cloth.self_collision_distance": POSITIVE,
+    "cloth.area_density": POSITIVE,
+    "cloth.max_speed": POSITIVE,
+    "control.time_step": POSITIVE,
+    "control.lookahead": NON_NEGATIVE,
+    "control.leading_weight": POSITIVE,
+    "control.length_scale": POSITIVE,
+    "control.linear_speed": POSITIVE,
+    "control.straight_path": Anything(),
+    "control.start_offset": FINITE,
+    "control.exit_offset": NON_NEGATIVE,
+    "control.advance_radius": POSITIVE,
+    "control.advance_step": POSITIVE,
+    "timing.settle": NON_NEGATIVE,
+    "timing.interpolation": NON_NEGATIVE,
+    "timing.control": POSITIVE,
+}
+
+
+def schema_fields(schema=None, prefix: str = "") -> dict[str, object]:
+    """Every leaf field of the dataclass `schema` (default `Scenario`): dotted path -> type."""
+    leaves = {}
+    hints = typing.get_type_hints(schema or Scenario)
+    for item in fields(schema or Scenario):
+        kind = hints[item.name]
+        if is_dataclass(kind):
+            leaves.update(schema_fields(kind, f"{prefix}{item.name}."))
+        else:
+            leaves[f"{prefix}{item.name}"] = kind
+    return leaves
+
+
+def _value_at(scenario, path: str):
+    value = scenario
+    for name in path.split("."):
+        value = getattr(value, name)
+    return value
+
+
+def _error(path: str, value, problem: str, allowed: str) -> ScenarioError:
+    return ScenarioError(f"{path} = {value!r} is {problem}; allowed: {allowed}")
+
+
+def validate_scenario(scenario: "Scenario") -> None:
+    """Raise ScenarioError for the first field whose value its rule in `RULES` refuses, or
+    any non-finite number; naming the field, the value and the allowed range."""
+    for path, kind in schema_fields().items():
+        value = _value_at(scenario, path)
+        rule = RULES.get(path)
+        if rule is None:
+            raise ScenarioError(f"{path} has no rule in diagrams.scenarios.RULES")
+        if isinstance(rule, Each):
+            for key, entry in value.items():
+                problem = rule.rule.problem(entry)
+                if problem:
+                    raise _error(f"{path}[{key}]", entry, problem, rule.rule.allowed())
+            continue
+        problem = rule.problem(value)
+        if problem is None and kind in (float, int):
+            problem = FINITE.problem(value)
+        if problem:
+            raise _error(path, value, problem, rule.allowed())
+    if scenario.garment.description == "" and scenario.garment.generator not in GENERATORS:
+        raise _error(
+            "garment.generator", scenario.garment.generator, "unknown",
+            f"one of {', '.join(GENERATORS)}, or a garment.description file",
+        )  # fmt: skip
+    if scenario.controller in CONTROLLER_POLICIES:
+        name = scenario.policy or CONTROLLER_POLICIES[scenario.controller]
+        policy_seed = scenario.policy_seed
+        try:
+            directory = policy_directory(name, max(policy_seed, 0))
+        except ValueError as error:
+            raise ScenarioError(f"policy {name!r}: {error}") from None
+        if not directory.is_dir():
+            raise ScenarioError(
+                f"policy_seed = {policy_seed}: no trained {name} policy for it ({directory} "
+                f"not found); shipped seeds: "
+                f"{', '.join(map(str, SHIPPED_SEEDS.get(name, ()))) or 'none'}"
+            )
+
+
+def _check_shape(schema, data, path: str) -> None:
+    """Raise ScenarioError where override `data` (parsed YAML) names an unknown field or
+    gives a mapping, list or single value where the schema wants another."""
+    if is_dataclass(schema):
+        if not isinstance(data, dict):
+            raise ScenarioError(
+                f"{path.rstrip('.') or 'the override'} must be a mapping, got {data!r}"
+            )
+        hints = typing.get_type_hints(schema)
+        for key, value in data.items():
+            if key not in hints:
+                known = ", ".join(sorted(hints))
+                raise ScenarioError(f"{path}{key} is not a scenario field; known here: {known}")
+            _check_shape(hints[key], value, f"{path}{key}.")
+        return
+    name = path.rstrip(".")
+    origin = typing.get_origin(schema)
+    if schema in (float, int) and isinstance(data, bool):
+        raise ScenarioError(f"{name} must be a number, got {data!r}")
+    if schema is bool and not isinstance(data, bool):
+        raise ScenarioError(f"{name} must be true or false, got {data!r}")
+    if schema is str and not isinstance(data, str | dict | list):
+        raise ScenarioError(f"{name} must be text, got {data!r}")
+    if schema is float and isinstance(data, str):
+        try:
+            float(data)
+        except ValueError:
+            raise ScenarioError(f"{name} must be a number, got {data!r}") from None
+    if origin is dict:
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{name} must be a mapping of names to values, got {data!r}")
+        for key, value in data.items():
+            _check_shape(typing.get_args(schema)[1], value, f"{name}[{key}].")
+    elif origin is list:
+        if not isinstance(data, list):
+            raise ScenarioError(f"{name} must be a list, got {data!r}")
+        for index, value in enumerate(data):
+            _check_shape(typing.get_args(schema)[0], value, f"{name}[{index}].")
+    elif origin in (typing.Union, types.UnionType):
+        return
+    elif isinstance(data, dict | list):
+        raise ScenarioError(f"{name} must be a single value, got {data!r}")
+
+
 def known_tasks(scenarios_file: Path = SCENARIOS_FILE) -> list[str]:
     """Names of the scenarios in the file (top-level keys not starting with `_`)."""
     with open(scenarios_file) as f:
@@ -194,9 +523,14 @@ def load_scenario(
     scenario = yaml_load_typed(schema=Scenario, filename=str(scenarios_file), child_name=task)
     if scenario_text.strip():
         try:
+            override = yaml.safe_load(scenario_text)
+        except yaml.YAMLError as error:
+            raise ScenarioError(f"bad scenario_text: {' '.join(str(error).split())}") from None
+        _check_shape(Scenario, override, "")
+        try:
             scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
-        except RuntimeError as error:
-            raise ScenarioError(f"bad scenario_text: {error}") from None
+        except Exception as error:  # noqa: BLE001 - pydrake's yaml raises several types
+            raise ScenarioError(f"bad scenario_text: {' '.join(str(error).split())}") from None
     if controller is not None:
         scenario.controller = controller
     if seed is not None:
@@ -207,29 +541,7 @@ def load_scenario(
         raise ScenarioError(
             f"unknown controller {scenario.controller!r}; known: {', '.join(CONTROLLERS)}"
         )
-    if not scenario.f_max >= 0:
-        raise ScenarioError(
-            f"f_max must be 0 (the garment's probe F_max) or a positive override [N], "
-            f"got {scenario.f_max}"
-        )
-    if not (scenario.sensor.time_constant >= 0 and scenario.sensor.noise >= 0):
-        raise ScenarioError(
-            f"sensor time_constant [s] and noise [-] must be >= 0, got "
-            f"{scenario.sensor.time_constant}, {scenario.sensor.noise}"
-        )
-    if scenario.controller in CONTROLLER_POLICIES:
-        name = scenario.policy or CONTROLLER_POLICIES[scenario.controller]
-        policy_seed = scenario.policy_seed
-        try:
-            directory = policy_directory(name, max(policy_seed, 0))
-        except ValueError as error:
-            raise ScenarioError(f"policy {name!r}: {error}") from None
-        if policy_seed < 0 or not directory.is_dir():
-            where = f" ({directory} not found)" if policy_seed >= 0 else ""
-            raise ScenarioError(
-                f"policy_seed {policy_seed}: no trained {name} policy for it{where}; shipped "
-                f"seeds: {', '.join(map(str, SHIPPED_SEEDS.get(name, ()))) or 'none'}"
-            )
+    validate_scenario(scenario)
     return scenario
 
 

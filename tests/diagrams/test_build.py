@@ -26,18 +26,36 @@ FIELDS = {
 
 
 def test_unknown_task_exits_2_naming_the_known_tasks(capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["--task", "sweater", "--no-meshcat"])
-    assert exit_info.value.code == 2
+    assert main(["--task", "sweater", "--no-meshcat"]) == 2
     error = capsys.readouterr().err
     assert "unknown task 'sweater'" in error and "jacket" in error
 
 
 def test_missing_garment_description_exits_2(capsys, tmp_path):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["--task", "tube", "--no-meshcat", "--garment", str(tmp_path / "none.yaml")])
-    assert exit_info.value.code == 2
-    assert "garment description not found" in capsys.readouterr().err
+    assert main(["--task", "tube", "--no-meshcat", "--garment", str(tmp_path / "none.yaml")]) == 2
+    error = capsys.readouterr().err
+    assert "garment.description" in error and "none.yaml" in error and "not found" in error
+
+
+@pytest.mark.parametrize("entry_point", ["build", "calibrate", "evaluate"])
+def test_a_bad_scenario_value_exits_2_with_one_line(entry_point, tmp_path):
+    """Each command line refuses a non-finite value before it runs anything."""
+    argv = {
+        "build": ["diagrams/build.py", "--task", "tube", "--no-meshcat", "--scenario_text"],
+        "calibrate": ["diagrams/calibrate.py", "--task", "tube", "--scenario_text"],
+        "evaluate": ["diagrams/evaluate.py", "--tasks", "tube", "--trials", "1", "--out",
+                     str(tmp_path), "--scenario_text"],
+    }[entry_point]  # fmt: skip
+    completed = subprocess.run(
+        [sys.executable, *argv, "{control: {leading_weight: .nan}}"],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert completed.returncode == 2
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1, completed.stderr
+    assert "control.leading_weight = nan is not finite" in lines[0]
 
 
 def test_broken_garment_mesh_exits_2_with_the_reason(capsys, tmp_path):

@@ -248,8 +248,6 @@ def test_ray_backend_gives_the_local_records(tmp_path):
         (["--frictions", "0:1"], "bad frictions"),
         (["--trials", "0"], "number of trials"),
         (["--backend", "slurm"], "invalid choice"),
-        (["--sweep", "control.no_such_field=1,2"], "unknown to the schema"),
-        (["--sweep", "control.linear_speed=fast"], "control.linear_speed='fast'"),
         (["--sweep", "linear_speed"], "bad sweep"),
         (["--sweep", "cloth.friction=0.1", "--frictions", "0.2"], "not both"),
         (["--policy-seeds", "0,one"], "bad --policy-seeds"),
@@ -260,6 +258,22 @@ def test_cli_rejects_bad_arguments_with_a_message(argv, message, capsys):
         main(argv)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--sweep", "control.no_such_field=1,2"], "control.no_such_field is not a scenario"),
+        (["--sweep", "control.linear_speed=fast"], "control.linear_speed must be a number"),
+        (["--sweep", "control.linear_speed=0,1"], "control.linear_speed = 0.0 is out of range"),
+        (["--tasks", "sweater"], "unknown task 'sweater'"),
+        (["--controllers", "psychic"], "unknown controller 'psychic'"),
+    ],
+)
+def test_bad_scenario_values_exit_2_with_one_line(argv, message, capsys, tmp_path):
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0]
 
 
 def test_results_become_plain_json_records_or_errors():

@@ -58,8 +58,8 @@ def test_policy_seed_picks_a_trained_policy_or_is_refused():
     assert (
         load_scenario("tube", policy_seed=last, scenario_text="policy_seed: 7").policy_seed == last
     )
-    for bad in (last + 1, -1):
-        with pytest.raises(ScenarioError, match=f"policy_seed {bad}: no trained haptic_sphere"):
+    for bad, reason in ((last + 1, "no trained haptic_sphere"), (-1, "out of range")):
+        with pytest.raises(ScenarioError, match=f"policy_seed = {bad}.*{reason}"):
             load_scenario("tube", policy_seed=bad)
     assert load_scenario("tube", controller="linear", policy_seed=9).policy_seed == 9
 
@@ -84,8 +84,10 @@ def test_unknown_controller_is_rejected():
 
 
 def test_bad_scenario_text_is_a_scenario_error():
-    with pytest.raises(ScenarioError, match="bad scenario_text"):
+    with pytest.raises(ScenarioError, match="no_such_field is not a scenario field"):
         load_scenario("tube", scenario_text="no_such_field: 1")
+    with pytest.raises(ScenarioError, match="bad scenario_text"):
+        load_scenario("tube", scenario_text="{f_max: 1")
 
 
 def test_a_policy_override_names_a_trained_policy():
