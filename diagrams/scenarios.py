@@ -476,11 +476,12 @@ def _check_shape(schema, data, path: str) -> None:
         raise ScenarioError(f"{name} must be true or false, got {data!r}")
     if schema is str and not isinstance(data, str | dict | list):
         raise ScenarioError(f"{name} must be text, got {data!r}")
-    if schema is float and isinstance(data, str):
+    if schema in (float, int) and isinstance(data, str):
         try:
-            float(data)
+            schema(data)
         except ValueError:
-            raise ScenarioError(f"{name} must be a number, got {data!r}") from None
+            kind = "a whole number" if schema is int else "a number"
+            raise ScenarioError(f"{name} must be {kind}, got {data!r}") from None
     if origin is dict:
         if not isinstance(data, dict):
             raise ScenarioError(f"{name} must be a mapping of names to values, got {data!r}")

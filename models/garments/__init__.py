@@ -39,6 +39,7 @@ from models.garments.cli import garment_summary, main
 from models.garments.descriptions import (
     GarmentDescription,
     GarmentPose,
+    LoopSelection,
     VertexSelection,
     load_garment,
     load_garment_description,
@@ -60,6 +61,7 @@ __all__ = [
     "GarmentDescription",
     "GarmentError",
     "GarmentPose",
+    "LoopSelection",
     "VertexSelection",
     "boundary_loops",
     "check_cloth_mesh",

@@ -1,7 +1,12 @@
-"""`python -m models.garments ...`: see `models.garments.cli`."""
+"""`python -m models.garments ...`: see `models.garments.cli`.
+
+An entry point, imported by nothing: it may reach up to diagrams/ for the `check` command
+(which builds a task's Diagram), where the package itself may not.
+"""
 
 import sys
 
+from diagrams.garment_check import add_check_command, run_check
 from models.garments.cli import main
 
-sys.exit(main())
+sys.exit(main(extensions={"check": (add_check_command, run_check)}))

@@ -4,15 +4,27 @@ import argparse
 import json
 import sys
 
-from models.garments.checks import GarmentError
+import numpy as np
+
+from models.garments.checks import GarmentError, as_trimesh
 from models.garments.descriptions import load_garment
 from models.garments.garment import Garment
 from models.garments.render import render_garment
 
+# A pin set of fewer vertices holds the cloth at a point or a line: it swings about it.
+MIN_PIN_VERTICES = 3
+
 
 def garment_summary(garment: Garment) -> dict:
-    """Counts, loops (number, name, vertex count, centroid [m], open or seam), pins, route."""
+    """Counts, loops (number, name, vertex count, centroid [m], open or seam, vertex
+    indices), pins, route, edge lengths [m] (min, median, max) and warnings."""
     boundary = set(garment.boundary_loop_names())
+    lengths = as_trimesh(garment.vertices, garment.faces).edges_unique_length
+    warnings = [
+        f"pin set '{name}' has {len(indices)} vertices: the cloth swings about it"
+        for name, indices in garment.pin_sets.items()
+        if len(indices) < MIN_PIN_VERTICES
+    ]
     return {
         "name": garment.name,
         "vertices": garment.num_vertices,
@@ -24,6 +36,7 @@ def garment_summary(garment: Garment) -> dict:
                 "vertex_count": len(ring),
                 "centroid": [round(float(c), 6) for c in garment.loop_centroid(name)],
                 "kind": "boundary" if name in boundary else "seam",
+                "indices": ring.tolist(),
             }
             for number, (name, ring) in enumerate(garment.loops.items())
         ],
@@ -31,6 +44,12 @@ def garment_summary(garment: Garment) -> dict:
         "route": garment.route,
         "pinned": garment.pinned,
         "material": garment.material,
+        "edge_lengths": {
+            "min": float(lengths.min()),
+            "median": float(np.median(lengths)),
+            "max": float(lengths.max()),
+        },
+        "warnings": warnings,
     }
 
 
@@ -49,13 +68,28 @@ def _print_summary(summary: dict) -> None:
         print(f"route: {' -> '.join(summary['route'])}")
     if summary["pinned"]:
         print(f"pinned: {', '.join(summary['pinned'])}")
+    lengths = {key: 1e3 * value for key, value in summary["edge_lengths"].items()}
+    print(
+        f"edge lengths [mm]: min {lengths['min']:.1f}, median {lengths['median']:.1f}, "
+        f"max {lengths['max']:.1f}"
+    )
+    for loop in summary["loops"]:
+        print(f"loop {loop['name']} vertices: {loop['indices']}")
+    for warning in summary["warnings"]:
+        print(f"warning: {warning}")
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, extensions: dict | None = None) -> int:
+    """The command line. `extensions`: name -> (add its subparser to `commands`, run it on
+    the parsed arguments -> exit status), for commands that need more than this package
+    (`check`, which simulates the garment in a task, lives in diagrams/)."""
     parser = argparse.ArgumentParser(
-        prog="python -m models.garments", description="Inspect and draw garments."
+        prog="python -m models.garments", description="Inspect, draw and check garments."
     )
     commands = parser.add_subparsers(dest="command", required=True)
+    extensions = extensions or {}
+    for add_command, _ in extensions.values():
+        add_command(commands)
     inspect = commands.add_parser("inspect", help="print vertex/face counts and the loops")
     inspect.add_argument("garment", help="an .obj or .yaml file, or tube|jacket|shorts|tshirt")
     inspect.add_argument("--json", action="store_true", help="print one JSON object")
@@ -63,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     render.add_argument("garment", help="an .obj or .yaml file, or tube|jacket|shorts|tshirt")
     render.add_argument("--output", required=True, help="PNG path")
     arguments = parser.parse_args(argv)
+    if arguments.command in extensions:
+        return extensions[arguments.command][1](arguments)
     try:
         garment = load_garment(arguments.garment)
     except GarmentError as error:

@@ -97,6 +97,19 @@ class VertexSelection:
 
 
 @dataclass
+class LoopSelection:
+    """A loop that is not an open boundary of the mesh (an armhole seam, a neckline): either
+    `indices`, a closed ring of vertex indices in order (consecutive ones, and the last and
+    the first, joined by mesh edges), or the ring of mesh edges nearest the plane through
+    `point` (3) [m] with normal `normal` (3), both in the posed frame: of the rings where the
+    plane cuts the mesh, the one whose centroid is nearest `point`."""
+
+    indices: list[int] = field(default_factory=list)
+    point: list[float] = field(default_factory=list)
+    normal: list[float] = field(default_factory=list)
+
+
+@dataclass
 class GarmentDescription:
     """A garment description file (YAML) for a user's own garment.
 
@@ -112,6 +125,7 @@ class GarmentDescription:
     scale: float = 1.0
     pose: GarmentPose = field(default_factory=GarmentPose)
     pin_sets: dict[str, VertexSelection] = field(default_factory=dict)
+    loops: dict[str, LoopSelection] = field(default_factory=dict)
     pinned: list[int | str] = field(default_factory=list)
     route: list[int | str] = field(default_factory=list)
     material: dict[str, float | int | bool] = field(default_factory=dict)
@@ -133,6 +147,38 @@ def _select_vertices(name: str, selection: VertexSelection, vertices: np.ndarray
     if len(indices) == 0:
         raise GarmentError(f"pin set '{name}' selects no vertex")
     return indices
+
+
+def _plane_loop(name: str, selection: LoopSelection, garment: Garment) -> np.ndarray:
+    """The ring of `selection`'s plane (see `LoopSelection`): a boundary ring of the part of
+    the mesh on the plane's positive side that is not an open boundary of the whole mesh."""
+    if len(selection.point) != 3 or len(selection.normal) != 3:
+        raise GarmentError(f"loop '{name}': point and normal need 3 numbers each")
+    point, normal = np.asarray(selection.point, float), np.asarray(selection.normal, float)
+    if not np.all(np.isfinite(point)) or not np.linalg.norm(normal) > 0:
+        raise GarmentError(f"loop '{name}': point must be finite and normal non-zero")
+    above = (garment.vertices - point) @ normal >= 0.0
+    kept = garment.faces[above[garment.faces].all(axis=1)]
+    if len(kept) == 0 or len(kept) == len(garment.faces):
+        raise GarmentError(f"loop '{name}': the plane does not cut the mesh")
+    try:
+        rings = boundary_loops(kept)
+    except GarmentError as error:
+        raise GarmentError(f"loop '{name}': the plane cuts the mesh ambiguously: {error}") from None
+    open_boundary = set().union(*(map(int, ring) for ring in garment.loops.values()))
+    cuts = [ring for ring in rings if not set(ring.tolist()) <= open_boundary]
+    if not cuts:
+        raise GarmentError(f"loop '{name}': the plane only meets the mesh's open boundaries")
+    distances = [np.linalg.norm(garment.vertices[ring].mean(axis=0) - point) for ring in cuts]
+    return cuts[int(np.argmin(distances))]
+
+
+def _select_loop(name: str, selection: LoopSelection, garment: Garment) -> np.ndarray:
+    if selection.indices and (selection.point or selection.normal):
+        raise GarmentError(f"loop '{name}': give either indices or a plane, not both")
+    if selection.indices:
+        return np.asarray(selection.indices, dtype=np.int64)
+    return _plane_loop(name, selection, garment)
 
 
 def load_garment_description(yaml_path) -> Garment:
@@ -171,18 +217,25 @@ def load_garment_description(yaml_path) -> Garment:
             for name, selection in description.pin_sets.items()
         }
 
-        def loop_name(entry: int | str, what: str) -> str:
+        clashes = sorted(set(description.loops) & (set(garment.loops) | set(garment.pin_sets)))
+        if clashes:
+            raise GarmentError(f"loops {clashes} are already names of loops or pin sets")
+        for name, selection in description.loops.items():
+            garment.loops[name] = _select_loop(name, selection, garment)
+
+        def loop_name(entry: int | str, what: str, pin_sets: bool) -> str:
             name = f"loop_{entry}" if isinstance(entry, int) else entry
-            if name not in garment.loops and name not in garment.pin_sets:
-                raise GarmentError(
-                    f"{what} names '{entry}', but the mesh has loops 0..{len(garment.loops) - 1}"
-                    f" ({', '.join(sorted(garment.loops))}) and pin sets "
-                    f"{sorted(garment.pin_sets)}"
-                )
+            if name not in garment.loops and not (pin_sets and name in garment.pin_sets):
+                numbered = [n for n in garment.loops if n.startswith("loop_")]
+                named = [n for n in garment.loops if not n.startswith("loop_")]
+                choices = f"loops 0..{len(numbered) - 1} ({', '.join(numbered)})"
+                choices += f", loops {named}" if named else ""
+                choices += f" and pin sets {sorted(garment.pin_sets)}" if pin_sets else ""
+                raise GarmentError(f"{what} names '{entry}', but the mesh has {choices}")
             return name
 
-        garment.pinned = [loop_name(entry, "pinned") for entry in description.pinned]
-        garment.route = [loop_name(entry, "route") for entry in description.route]
+        garment.pinned = [loop_name(entry, "pinned", True) for entry in description.pinned]
+        garment.route = [loop_name(entry, "route", False) for entry in description.route]
         garment.material = dict(description.material)
         garment.validate()
     except GarmentError as error:

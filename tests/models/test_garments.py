@@ -383,6 +383,34 @@ def test_shipped_description_of_the_real_tshirt(shared_garments):
     assert dut.material == {"friction": 0.2}
 
 
+def test_description_loops_by_indices_and_by_plane(tmp_path):
+    tube = make_tube(resolution=20)
+    export_obj(tube, tmp_path / "tube.obj")
+    ring = tube.loops["entry"]
+    description = write(
+        tmp_path,
+        "tube.yaml",
+        f"""
+mesh: tube.obj
+loops:
+  middle: {{point: [0.01, 0.0, 0.0], normal: [1.0, 0.0, 0.0]}}
+  entry_again: {{indices: {ring[::-1].tolist()}}}
+route: [0, middle, 1]
+pinned: [entry_again]
+""",
+    )
+    dut = load_garment_description(description)
+    # The plane's ring is the tube's first ring of vertices at or beyond x = 0.01.
+    x = np.unique(np.round(tube.vertices[:, 0], 9))
+    first_beyond = x[x >= 0.01].min()
+    middle = dut.loops["middle"]
+    assert len(middle) == len(ring)
+    np.testing.assert_allclose(dut.vertices[middle, 0], first_beyond, atol=1e-9)
+    assert dut.route == ["loop_0", "middle", "loop_1"]
+    np.testing.assert_array_equal(np.sort(dut.pinned_indices()), np.sort(ring))
+    assert "middle" not in dut.boundary_loop_names()
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
@@ -390,6 +418,17 @@ def test_shipped_description_of_the_real_tshirt(shared_garments):
         ("scale: 1.0\n", "'mesh'"),
         ("mesh: tube.obj\nroute: [0, 7]\n", "names '7'"),
         ("mesh: tube.obj\npinned: [collar]\n", "names 'collar'"),
+        (
+            "mesh: tube.obj\npin_sets: {held: {indices: [0]}}\nroute: [held]\n",
+            r"route names 'held', but the mesh has loops 0..1 \(loop_0, loop_1\)$",
+        ),
+        ("mesh: tube.obj\nloops: {seam: {indices: [0, 1, 2]}}\n", "not closed along mesh edges"),
+        ("mesh: tube.obj\nloops: {cut: {point: [0, 0, 5], normal: [0, 0, 1]}}\n", "not cut"),
+        ("mesh: tube.obj\nloops: {loop_0: {indices: [0, 1, 2]}}\n", "already names"),
+        (
+            "mesh: tube.obj\nloops: {cut: {indices: [0, 1], point: [0, 0, 0]}}\n",
+            "either indices or a plane",
+        ),
         ("mesh: tube.obj\nscle: 2\n", "scle"),
         ("mesh: tube.obj\npose: 3\n", "expected a mapping"),
         ("- mesh: tube.obj\n", "root"),
@@ -404,6 +443,11 @@ def test_shipped_description_of_the_real_tshirt(shared_garments):
         "no-mesh",
         "unknown-loop",
         "unknown-pin",
+        "route-names-a-pin-set",
+        "loop-not-a-ring",
+        "plane-misses",
+        "loop-name-taken",
+        "indices-and-plane",
         "unknown-key",
         "pose-not-a-mapping",
         "root-not-a-mapping",
@@ -440,6 +484,19 @@ def test_inspect_text_and_errors(tmp_path, capsys):
     assert main(["inspect", str(write(tmp_path, "empty.obj", ""))]) == 2
     assert "error:" in capsys.readouterr().err
     assert main(["inspect", "sock"]) == 2
+
+
+def test_inspect_lists_loop_indices_edge_lengths_and_weak_pins(tmp_path, capsys):
+    tube = make_tube(resolution=20)
+    export_obj(tube, tmp_path / "tube.obj")
+    description = write(tmp_path, "tube.yaml", "mesh: tube.obj\npin_sets: {one: {indices: [3]}}\n")
+    assert main(["inspect", str(description), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rings = {tuple(sorted(loop["indices"])) for loop in summary["loops"]}
+    assert rings == {tuple(sorted(ring.tolist())) for ring in tube.loops.values()}
+    lengths = summary["edge_lengths"]
+    assert 0 < lengths["min"] <= lengths["median"] <= lengths["max"] < 2 / 20
+    assert summary["warnings"] == ["pin set 'one' has 1 vertices: the cloth swings about it"]
 
 
 def test_inspect_runs_as_a_module(tmp_path):

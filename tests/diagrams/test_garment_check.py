@@ -1,0 +1,88 @@
+"""`python -m models.garments check`: a garment posed in a task, with its problems named."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from diagrams.garment_check import check_garment
+from models.garments import make_shorts
+from tests.conftest import REPO_ROOT
+
+# Settling and the move to the start pose, shortened: the checks need a settled cloth, not
+# the protocol's 2 s + 2 s.
+SHORT = "{timing: {settle: 0.3, interpolation: 0.3}}"
+
+
+def test_the_tasks_own_shorts_pass_with_their_numbers(tmp_path):
+    picture = tmp_path / "shorts.png"
+    dut = check_garment("shorts", "shorts", scenario_text=SHORT, picture=picture)
+    assert dut.ok, dut.findings
+    garment = make_shorts()
+    assert dut.pins == {name: 5 for name in garment.pinned}
+    assert dut.loops["waistband"] == garment.loops["waistband"].tolist()
+    assert 0 < dut.edge_lengths["min"] <= dut.edge_lengths["median"] <= dut.edge_lengths["max"]
+    assert dut.short_edges == 0
+    # Hanging from four arcs the shorts barely stretch; the leg reaches both route loops.
+    assert 0 <= dut.settled_strain < 0.25 * dut.strain_limit
+    assert set(dut.reach) == {"waistband", "right_leg_opening"}
+    assert all(distance < dut.loop_radii[name] for name, distance in dut.reach.items())
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture
+def far_shorts(tmp_path):
+    """The generated shorts as a user's OBJ, 3 m below the leg, held at one vertex."""
+    shorts = make_shorts()
+    trimesh.Trimesh(shorts.vertices, shorts.faces, process=False).export(tmp_path / "shorts.obj")
+    one = int(shorts.loops["waistband"][0])
+    description = tmp_path / "far.yaml"
+    description.write_text(
+        f"mesh: shorts.obj\npose: {{translation: [0, 0, -3]}}\n"
+        f"pin_sets: {{one: {{indices: [{one}]}}}}\npinned: [one]\nroute: [0, 1]\n"
+    )
+    return description
+
+
+def test_problems_are_named_warnings_and_errors(far_shorts):
+    # A cloth 2 cm thick makes every edge "short" (threshold 2 cm / strain limit).
+    text = "{timing: {settle: 0.3, interpolation: 0.3}, cloth: {thickness: 0.02}}"
+    dut = check_garment(str(far_shorts), "shorts", scenario_text=text)
+    assert not dut.ok
+    messages = {finding.level: [] for finding in dut.findings}
+    for finding in dut.findings:
+        messages[finding.level].append(finding.message)
+    warnings, errors = " ".join(messages["warning"]), " ".join(messages["error"])
+    assert "pin 'one' holds 1 vertices" in warnings
+    assert "sets no cloth settings, so the shorts task's apply" in warnings
+    assert dut.short_edge_threshold == pytest.approx(0.02 / dut.strain_limit)
+    assert dut.short_edges > 0 and "edges are shorter than" in warnings
+    assert "route loop 'loop_0' is out of reach" in errors
+    assert dut.reach["loop_0"] > 2.0
+
+
+def test_check_runs_as_a_module_and_exits_1_on_errors(far_shorts, tmp_path):
+    picture = tmp_path / "far.png"
+    command = [sys.executable, "-m", "models.garments", "check", str(far_shorts)]
+    command += ["--task", "shorts", "--scenario_text", SHORT, "--output", str(picture), "--json"]
+    completed = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True)
+    assert completed.returncode == 1, completed.stderr
+    report = json.loads(completed.stdout)
+    assert report["garment"] == "shorts"
+    assert np.isfinite(report["start_strain"])
+    assert any(f["level"] == "error" for f in report["findings"])
+    assert picture.is_file()
+
+
+def test_an_obj_without_a_description_is_refused(tmp_path, capsys):
+    from diagrams.garment_check import add_check_command, run_check
+    from models.garments.cli import main
+
+    path = tmp_path / "bare.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    code = main(["check", str(path), "--task", "shorts"], {"check": (add_check_command, run_check)})
+    assert code == 2
+    assert "write a description YAML" in capsys.readouterr().err
