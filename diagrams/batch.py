@@ -39,6 +39,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from diagrams.records import as_json
+
 TRIALS_FILE = "trials.jsonl"
 # The swept field that TrialSpec.friction carries (its keys predate general sweeps).
 FRICTION_FIELD = "cloth.friction"
@@ -338,7 +340,7 @@ def run_guarded(trial_fn: Callable[[TrialSpec], dict], spec: TrialSpec) -> dict:
         record.setdefault("initial_condition", None)
         record.setdefault("error", None)
         # The form the record has when read back from trials.jsonl (lists, plain numbers).
-        return json.loads(json.dumps(record, default=_plain))
+        return as_json(record)
     except Exception as error:  # any failure of one trial is recorded
         frame = traceback.extract_tb(error.__traceback__)[-1]
         message = (
@@ -346,13 +348,6 @@ def run_guarded(trial_fn: Callable[[TrialSpec], dict], spec: TrialSpec) -> dict:
             f"(at {Path(frame.filename).name}:{frame.lineno} in {frame.name})"
         )
         return failure_record(spec, "error", message, time.perf_counter() - start)
-
-
-def _plain(value):
-    """numpy scalars and arrays as JSON values."""
-    if isinstance(value, np.ndarray | np.generic):
-        return value.tolist()
-    raise TypeError(f"a trial result holds {type(value).__name__}, which JSON cannot store")
 
 
 def _limit_threads() -> None:

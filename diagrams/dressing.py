@@ -32,7 +32,6 @@ import numpy as np
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role, SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JointIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
@@ -42,12 +41,18 @@ from diagrams.scenarios import GarmentConfig, LimbConfig, Scenario, ScenarioErro
 from models.garments import GENERATORS, Garment, GarmentError, load_garment_description
 from models.policy import SpherePolicy, policy_directory
 from systems.cloth import ClothParams, ClothSimulator
-from systems.cloth_visualizer import ClothVisualizer
+from systems.cloth_visualizer import ClothVisualizer, framing_camera
 from systems.force_binner import ContactForceBinner, HapticSensorModel
 from systems.guide_path import GuidePath
 from systems.haptic_ik import HapticIK
 from systems.haptic_policy import HapticSpherePolicy, LinearController
-from systems.manipulator import HapticSensor, ManipulatorGeometry, add_manipulator, place_sensors
+from systems.manipulator import (
+    HapticSensor,
+    ManipulatorGeometry,
+    add_manipulator,
+    joints_by_position,
+    place_sensors,
+)
 from systems.trial_monitor import TrialMonitor
 
 POLICIES = {"haptic": "haptic_sphere", "penalty": "force_penalty"}
@@ -137,21 +142,12 @@ def make_garment(config: GarmentConfig, rng: np.random.Generator) -> tuple[Garme
     return garment, drawn
 
 
-def _joints_by_position(plant: MultibodyPlant) -> list:
-    joints = [None] * plant.num_positions()
-    for index in range(plant.num_joints()):
-        joint = plant.get_joint(JointIndex(index))
-        for k in range(joint.num_positions()):
-            joints[joint.position_start() + k] = joint
-    return joints
-
-
 def draw_initial_pose(
     plant: MultibodyPlant, limb: LimbConfig, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """`q_rest`, `q_initial` (nq,) [m, rad] and the drawn offsets by joint name: each joint
     uniform in [-r, r] around its rest value (see `LimbConfig`), clipped to its limits."""
-    joints = _joints_by_position(plant)
+    joints = joints_by_position(plant)
     names = [joint.name() for joint in joints]
     unknown = sorted(set(limb.rest_pose) | set(limb.joint_ranges) - set(names))
     unknown = [name for name in unknown if name not in names]
@@ -469,10 +465,18 @@ def _add_visualization(
     meshcat_visualizer = MeshcatVisualizer.AddToBuilder(builder, limb.scene_graph, meshcat, params)
     # The garments hang below the world origin, where the ground grid would cut them.
     meshcat.SetProperty("/Grid", "visible", False)
-    low, high = garment.vertices.min(axis=0), garment.vertices.max(axis=0)
-    centre = (low + high) / 2.0
-    size = float(np.max(high - low))
-    meshcat.SetCameraPose(centre + size * np.array([0.9, -1.6, 0.5]), centre)
+    # The camera frames where the trial happens: the route's loops and the hand at its start.
+    plant_context = limb.plant.CreateDefaultContext()
+    limb.plant.SetPositions(plant_context, limb.q_initial)
+    leading = limb.sensors[0]
+    hand = limb.plant.CalcPointsPositions(
+        plant_context,
+        limb.plant.GetBodyByName(leading.body_name).body_frame(),
+        np.reshape(leading.p_BS, (3, 1)),
+        limb.plant.world_frame(),
+    ).T
+    route_points = garment.vertices[np.concatenate([garment.loops[n] for n in garment.route])]
+    meshcat.SetCameraPose(*framing_camera(np.vstack([route_points, hand])))
     cloth_visualizer = builder.AddNamedSystem(
         "cloth_visualizer",
         ClothVisualizer(

@@ -30,7 +30,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from diagrams.batch import (
@@ -58,33 +58,15 @@ SWEEP_FRICTIONS = "0:1:26"
 
 
 def evaluate(
-    specs: Sequence[TrialSpec],
-    out_dir: Path | str,
-    *,
-    sweep: bool,
-    config: dict,
-    trial_fn: Callable[[TrialSpec], dict] = run_dressing_trial,
-    workers: int = 2,
-    backend: str = "local",
-    address: str | None = None,
-    trial_timeout: float = 300.0,
-    progress: bool = True,
+    specs: Sequence[TrialSpec], out_dir: Path | str, *, sweep: bool, config: dict, **batch_options
 ) -> dict:
-    """Run the batch (see `diagrams.batch.run_batch`) and write its reports (see
-    `diagrams.report.write_reports`); the summary."""
+    """Run the batch (`diagrams.batch.run_batch`, which takes `batch_options`: trial_fn,
+    workers, backend, address, trial_timeout, progress) and write its reports
+    (`diagrams.report.write_reports`); the summary."""
     start = time.perf_counter()
-    if trial_fn is run_dressing_trial:
+    if batch_options.get("trial_fn", run_dressing_trial) is run_dressing_trial:
         prepare_f_max(specs)
-    records = run_batch(
-        specs,
-        out_dir,
-        trial_fn=trial_fn,
-        workers=workers,
-        backend=backend,
-        address=address,
-        trial_timeout=trial_timeout,
-        progress=progress,
-    )
+    records = run_batch(specs, out_dir, **batch_options)
     return write_reports(
         records,
         out_dir,

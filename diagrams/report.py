@@ -12,16 +12,15 @@ torn, ...) stacked below.
 from __future__ import annotations
 
 import json
-import math
 import statistics
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import binomtest
 
 SUMMARY_FILE = "summary.json"
 TABLE_FILE = "table.md"
-Z_95 = 1.959963984540054  # two-sided 95% quantile of the standard normal
 CONTROLLER_NAMES = {"haptic": "Proposed", "linear": "Baseline 1", "penalty": "Baseline 2"}
 TASK_NAMES = {"tube": "Cloth Tube", "jacket": "Jacket", "shorts": "Shorts", "tshirt": "T-shirt"}
 # Failure causes in the order they are reported: the trial monitor's, then the batch's own.
@@ -60,22 +59,12 @@ _CONTROLLER_STYLES = {
 }
 
 
-def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95% for the default z).
-
-    centre = (p + z^2 / 2n) / (1 + z^2 / n), half width = z sqrt(p (1 - p) / n + z^2 / 4n^2)
-    / (1 + z^2 / n), with p = successes / trials.
-    """
+def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (scipy's `binomtest`)."""
     if trials <= 0 or not 0 <= successes <= trials:
         raise ValueError(f"need 0 <= successes <= trials and trials > 0, got {successes}/{trials}")
-    p = successes / trials
-    denominator = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denominator
-    half_width = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    # Exact bounds at the ends, where the subtraction would leave rounding residue.
-    low = 0.0 if successes == 0 else centre - half_width
-    high = 1.0 if successes == trials else centre + half_width
-    return low, high
+    interval = binomtest(successes, trials).proportion_ci(confidence, method="wilson")
+    return float(interval.low), float(interval.high)
 
 
 def _median_and_p95(values: Sequence[float]) -> tuple[float | None, float | None]:

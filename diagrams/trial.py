@@ -16,11 +16,11 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from diagrams.calibrate import garment_f_max
 from diagrams.dressing import MakeDressingDiagram
+from diagrams.records import as_json
 from diagrams.scenarios import Scenario
 from systems.cloth_visualizer import write_recording
 
@@ -184,7 +184,7 @@ def run_trial(
             else _without_none(asdict(outcome.first_overforce))
         ),
         failure_detail=detail,
-        initial_condition=_json_able(handles.initial_condition),
+        initial_condition=as_json(handles.initial_condition),
         message=message,
         part_seconds=_part_seconds(profiler, simulation_seconds) if profiler else {},
     )
@@ -192,15 +192,3 @@ def run_trial(
 
 def _without_none(record: dict) -> dict:
     return {key: value for key, value in record.items() if value is not None}
-
-
-def _json_able(value):
-    if isinstance(value, dict):
-        return {str(k): _json_able(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_able(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value

@@ -124,6 +124,25 @@ _YELLOW = np.array([1.0, 0.85, 0.0])
 _RED = np.array([0.85, 0.0, 0.0])
 
 
+# Meshcat's default camera: a three.js PerspectiveCamera with a 75 degree vertical view.
+MESHCAT_FIELD_OF_VIEW_DEG = 75.0
+
+
+def framing_camera(
+    points: np.ndarray, direction=(0.9, -1.6, 0.5), margin: float = 1.15
+) -> tuple[np.ndarray, np.ndarray]:
+    """Camera position and target (3,) [m, world] that frame `points` (P, 3) [m]: looking at
+    the centre of their bounding box from `direction` (from the target towards the camera),
+    at the distance where their bounding sphere, enlarged by `margin`, fills the view."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    low, high = points.min(axis=0), points.max(axis=0)
+    target = (low + high) / 2.0
+    radius = max(float(np.linalg.norm(high - low)) / 2.0, 0.05) * margin
+    distance = radius / math.sin(math.radians(MESHCAT_FIELD_OF_VIEW_DEG) / 2.0)
+    direction = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    return target + distance * direction, target
+
+
 def force_color(level: float) -> np.ndarray:
     """RGB (3,) in [0, 1] for a normalized force magnitude `level` [-] (clamped to [0, 1]):
     green at 0, yellow at 0.5, red at 1."""

@@ -14,10 +14,18 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from models.garments import loop_centroid
+from systems.schedule import at_or_after
+
+# The discrete state: progress s [m] along the path, whether control has started, and the
+# hand's position when it did (the spline's first control point from then on) [m].
+GuidePathState = namedview(
+    "GuidePathState", ["progress", "started", "start_x", "start_y", "start_z"]
+)
 
 
 def checked_loop(loop, num_vertices: int, name: str) -> np.ndarray:
@@ -121,10 +129,10 @@ class GuidePath(LeafSystem):
     recomputed from the moving cloth) or `fixed_points` ((P >= 2, 3) [m]: a spline through
     these points only, e.g. two points for the straight path of the cloth tube).
 
-    Discrete state `[progress s [m], started, start (3) [m]]`, updated every `time_step`
-    [s]. At the first update at or after `control_start_time` [s] the hand's position
-    becomes the spline's first control point (before that the current hand position is
-    used). From then on, each update in which the hand is within `advance_radius` [m] of
+    Discrete state `GuidePathState` (progress s [m], started, start (3) [m]), updated
+    every `time_step` [s]. At the first update at or after `control_start_time` [s] the
+    hand's position becomes the spline's first control point (before that the current hand
+    position is used). From then on, each update in which the hand is within `advance_radius` [m] of
     the path point at `s`, `s` advances by `advance_step` [m] (up to the path's end). The
     target is the path point at `s + lookahead` [m], clamped to the end.
     """
@@ -182,7 +190,7 @@ class GuidePath(LeafSystem):
         self._sensor_positions_port = self.DeclareVectorInputPort(
             name="sensor_positions", size=3 * num_sensors
         )
-        self._state_index = self.DeclareDiscreteState(5)
+        self._state_index = self.DeclareDiscreteState(len(GuidePathState.get_fields()))
         # The update and the target both need the spline of the same inputs and state.
         self._curve_cache = self.DeclareCacheEntry(
             description="guide spline samples and arc lengths",
@@ -227,41 +235,46 @@ class GuidePath(LeafSystem):
     def _hand(self, context) -> np.ndarray:
         return self._sensor_positions_port.Eval(context)[:3]
 
+    def _state(self, context) -> GuidePathState:
+        """A copy of the discrete state, by name."""
+        return GuidePathState(context.get_discrete_state(self._state_index).value().copy())
+
     def _calc_curve(self, context, value):
         """Dense samples (M', 3) [m] of the current spline and their arc lengths (M',)."""
         if self._fixed_points is not None:
             points = self._fixed_points
         else:
-            state = context.get_discrete_state(self._state_index).value()
+            state = self._state(context)
             vertices = self._vertex_positions_port.Eval(context).reshape(-1, 3)
             start = self._start(context, state)
             points = guide_control_points(start, vertices, self._route_loops, self._exit_offset)
         curve = catmull_rom(np.ascontiguousarray(points, dtype=np.float64), 16)
         value.set_value((curve, arc_lengths(curve)))
 
-    def _start(self, context, state: np.ndarray) -> np.ndarray:
-        return state[2:5] if state[1] else self._hand(context)
+    def _start(self, context, state: GuidePathState) -> np.ndarray:
+        if state.started:
+            return np.array([state.start_x, state.start_y, state.start_z])
+        return self._hand(context)
 
     def _update(self, context, discrete_state):
-        state = context.get_discrete_state(self._state_index).value().copy()
-        # Half a step of slack: periodic event times carry rounding error.
-        if context.get_time() < self._control_start_time - 0.5 * self._time_step:
+        state = self._state(context)
+        if not at_or_after(context.get_time(), self._control_start_time, self._time_step):
             return
         hand = self._hand(context)
         # Before the first control update the spline already starts at the hand, as it
         # will once the start is frozen; so the cached spline holds for this update too.
         curve, lengths = self._curve_cache.Eval(context)
-        if not state[1]:
+        if not state.started:
             state[:] = [0.0, 1.0, *hand]
-        progress_point = point_at_arc_length(curve, lengths, state[0])
+        progress_point = point_at_arc_length(curve, lengths, state.progress)
         if np.linalg.norm(hand - progress_point) < self._advance_radius:
-            state[0] = min(state[0] + self._advance_step, lengths[-1])
-        discrete_state.set_value(self._state_index, state)
+            state.progress = min(state.progress + self._advance_step, lengths[-1])
+        discrete_state.set_value(self._state_index, state[:])
 
     def _calc_leading_target(self, context, output):
-        state = context.get_discrete_state(self._state_index).value()
+        progress = self._state(context).progress
         curve, lengths = self._curve_cache.Eval(context)
-        output.SetFromVector(point_at_arc_length(curve, lengths, state[0] + self._lookahead))
+        output.SetFromVector(point_at_arc_length(curve, lengths, progress + self._lookahead))
 
     def _calc_guide_curve(self, context, output):
         curve, lengths = self._curve_cache.Eval(context)

@@ -22,7 +22,8 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import LeafSystem
 
-from systems.manipulator import HapticSensor
+from systems.manipulator import HapticSensor, joints_by_position
+from systems.schedule import at_or_after
 
 SOLVERS = {"clarabel": ClarabelSolver, "osqp": OsqpSolver}
 
@@ -131,17 +132,11 @@ class HapticIK(LeafSystem):
             raise ValueError(f"{name} has shape {q.shape}, the plant has {len(self._lower)} q")
         outside = np.flatnonzero((q < self._lower) | (q > self._upper))
         if outside.size:
-            names = self._position_names()
-            raise ValueError(f"{name} is outside the joint limits at {[names[i] for i in outside]}")
+            joints = joints_by_position(self._plant)
+            raise ValueError(
+                f"{name} is outside the joint limits at {[joints[i].name() for i in outside]}"
+            )
         return q.copy()
-
-    def _position_names(self) -> list[str]:
-        names = [""] * self._plant.num_positions()
-        for joint_index in self._plant.GetJointIndices():
-            joint = self._plant.get_joint(joint_index)
-            for k in range(joint.num_positions()):
-                names[joint.position_start() + k] = joint.name()
-        return names
 
     def get_sensor_velocities_input_port(self):
         return self._sensor_velocities_port
@@ -181,7 +176,13 @@ class HapticIK(LeafSystem):
         """Joint positions that bring the sensors toward `targets` (S, 3) [m] from `q`:
         `iterations` Gauss-Newton steps of Eq. 4, each a box-constrained QP."""
         q = np.asarray(q, dtype=float).copy()
-        for _ in range(self._iterations):
+        return self._gauss_newton(q, *self.sensor_positions_and_jacobian(q), targets)
+
+    def _gauss_newton(self, q, positions, jacobian, targets) -> np.ndarray:
+        """`iterations` Gauss-Newton steps from `q`, the first from the sensor `positions`
+        (S, 3) [m] and `jacobian` (3S, nq) already evaluated there."""
+        q = self._gauss_newton_step(q, positions, jacobian, targets)
+        for _ in range(self._iterations - 1):
             q = self._gauss_newton_step(q, *self.sensor_positions_and_jacobian(q), targets)
         return q
 
@@ -199,15 +200,11 @@ class HapticIK(LeafSystem):
 
     def _update(self, context, discrete_state):
         time = context.get_time()
-        # Half a step of slack: periodic event times carry rounding error.
-        if time < self.control_start_time() - 0.5 * self._time_step:
+        if not at_or_after(time, self.control_start_time(), self._time_step):
             discrete_state.set_value(self.scheduled_positions(time + self._time_step))
             return
         q = context.get_discrete_state_vector().value()
         velocities = self._sensor_velocities_port.Eval(context).reshape(-1, 3)
         positions, jacobian = self.sensor_positions_and_jacobian(q)
         targets = positions + self._time_step * velocities
-        q = self._gauss_newton_step(q, positions, jacobian, targets)
-        for _ in range(self._iterations - 1):
-            q = self._gauss_newton_step(q, *self.sensor_positions_and_jacobian(q), targets)
-        discrete_state.set_value(q)
+        discrete_state.set_value(self._gauss_newton(q, positions, jacobian, targets))

@@ -121,6 +121,16 @@ def limb_capsules(plant: MultibodyPlant, scene_graph: SceneGraph) -> list[LimbCa
     return capsules
 
 
+def joints_by_position(plant: MultibodyPlant) -> list:
+    """The joint of each position of the finalized `plant`, in the plant's q order (nq,)."""
+    joints = [None] * plant.num_positions()
+    for joint_index in plant.GetJointIndices():
+        joint = plant.get_joint(joint_index)
+        for k in range(joint.num_positions()):
+            joints[joint.position_start() + k] = joint
+    return joints
+
+
 def _body_depths(plant: MultibodyPlant) -> dict[int, int]:
     """Number of joints between each body and the world."""
     parent_of = {}

@@ -33,6 +33,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 from systems.guide_path import checked_loop
 from systems.loop_crossing import loop_crossing
+from systems.schedule import at_or_after
 
 FAILURES = ("torn", "overforce", "timeout", "unstable", "stalled")
 
@@ -332,8 +333,7 @@ class TrialMonitor(LeafSystem):
             self._fail(state, "unstable", time, elapsed)
             discrete_state.set_value(self._state_index, values)
             return
-        # Half a step of slack: periodic event times carry rounding error.
-        if elapsed < -0.5 * self._time_step:
+        if not at_or_after(time, self._control_start_time, self._time_step):
             return
         sensors = self._sensor_positions_port.Eval(context).reshape(-1, 3)
         hand = sensors[0]

@@ -3,10 +3,12 @@
 import json
 import math
 
+import numpy as np
 import pytest
 
 from diagrams.batch import make_specs, parse_frictions, run_guarded
 from diagrams.report import (
+    PAPER_TABLE1,
     SUMMARY_FILE,
     TABLE_FILE,
     summarize_cell,
@@ -23,14 +25,18 @@ def fake_records(tasks, controllers, trials, frictions=(None,)):
 
 
 def test_wilson_interval_matches_hand_computation():
-    # 8 of 10, z = 1.96: centre (0.8 + 0.19208) / 1.38416 = 0.71675,
-    # half width 1.96 sqrt(0.016 + 0.0096040) / 1.38416 = 0.22659.
-    low, high = wilson_interval(8, 10, z=1.96)
-    assert low == pytest.approx(0.49016, abs=1e-4)
-    assert high == pytest.approx(0.94334, abs=1e-4)
+    z = 1.959963984540054  # two-sided 95% quantile of the standard normal
+    # 8 of 10: centre (0.8 + z^2 / 20) / (1 + z^2 / 10), half width
+    # z sqrt(0.016 + z^2 / 400) / (1 + z^2 / 10).
+    centre = (0.8 + z * z / 20) / (1 + z * z / 10)
+    half = z * np.sqrt(0.016 + z * z / 400) / (1 + z * z / 10)
+    assert wilson_interval(8, 10) == pytest.approx((centre - half, centre + half))
     # No success: [0, z^2 / (n + z^2)]; all successes: [n / (n + z^2), 1].
-    assert wilson_interval(0, 10, z=1.96) == pytest.approx((0.0, 1.96**2 / (10 + 1.96**2)))
-    assert wilson_interval(100, 100, z=1.96) == pytest.approx((100 / (100 + 1.96**2), 1.0))
+    assert wilson_interval(0, 10) == pytest.approx((0.0, z**2 / (10 + z**2)))
+    assert wilson_interval(100, 100) == pytest.approx((100 / (100 + z**2), 1.0))
+    # A wider confidence gives a wider interval.
+    low90, high90 = wilson_interval(8, 10, confidence=0.9)
+    assert centre - half < low90 and high90 < centre + half
     for successes in range(0, 26):
         low, high = wilson_interval(successes, 25)
         assert 0 <= low <= successes / 25 <= high <= 1
@@ -61,7 +67,8 @@ def test_table1_report_has_every_cell_the_paper_and_na(tmp_path):
     for name in ("Proposed SR", "Baseline 1 TC", "Baseline 2 paper SR / TC"):
         assert name in header
     tshirt = next(line for line in table.splitlines() if line.startswith("| T-shirt |"))
-    assert tshirt.count("N/A") >= 3 and "92% / 8.87s" in tshirt
+    paper_sr, paper_tc = PAPER_TABLE1[("tshirt", "haptic")]
+    assert tshirt.count("N/A") >= 3 and f"{100 * paper_sr:.0f}% / {paper_tc:.2f}s" in tshirt
     assert "4 timeout" in table
 
 

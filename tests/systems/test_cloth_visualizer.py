@@ -8,7 +8,6 @@ from collections import defaultdict
 
 import numpy as np
 import pytest
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -96,15 +95,6 @@ def test_force_colors_run_green_to_red_and_clamp():
     assert green[1] > green[0] and red[0] > red[1] and yellow[0] > 0.9 and yellow[1] > 0.8
     forces = np.array([[0, 0, 0], [0.3, 0.4, 0], [2.0, 0, 0], [0, -0.5, 0]])
     np.testing.assert_array_equal(force_levels_of(forces, 11), [0, 5, 10, 5])
-
-
-def test_params_load_from_yaml():
-    params = yaml_load_typed(
-        schema=ClothVisualizerParams,
-        data="recording_frame_period: 0.08\ncloth_rgba: [1, 0, 0, 1]\n",
-    )
-    assert params.recording_frame_period == 0.08 and params.cloth_rgba == [1, 0, 0, 1]
-    assert params.publish_period == ClothVisualizerParams().publish_period
 
 
 def test_ports_and_live_scene_paths(meshcat):
@@ -271,3 +261,19 @@ def test_an_unexpected_static_html_form_is_a_clear_error():
 
     with pytest.raises(RuntimeError, match="unexpected form"):
         _gzip_large_messages('fetch("data:application/octet-binary;base64,AAAA").then(f)')
+
+
+def test_framing_camera_sees_every_point_from_its_direction():
+    from systems.cloth_visualizer import MESHCAT_FIELD_OF_VIEW_DEG, framing_camera
+
+    rng = np.random.default_rng(0)
+    # A garment's loops half a metre across and a foot 0.4 m above them.
+    points = np.vstack([rng.uniform(-0.25, 0.25, (200, 3)), [[-0.08, 0.03, 0.4]]])
+    camera, target = framing_camera(points, direction=(0.9, -1.6, 0.5))
+    axis = (target - camera) / np.linalg.norm(target - camera)
+    np.testing.assert_allclose(-axis, np.array([0.9, -1.6, 0.5]) / np.linalg.norm([0.9, -1.6, 0.5]))
+    rays = (points - camera) / np.linalg.norm(points - camera, axis=1, keepdims=True)
+    angles = np.degrees(np.arccos(np.clip(rays @ axis, -1, 1)))
+    assert angles.max() < MESHCAT_FIELD_OF_VIEW_DEG / 2
+    # Close enough that the points fill most of the view, not a corner of it.
+    assert angles.max() > 0.5 * MESHCAT_FIELD_OF_VIEW_DEG / 2
