@@ -106,10 +106,11 @@ def _scenario_with_garment(spec: str, task: str, seed: int, scenario_text: str):
 
 
 def _edge_strains(rest: np.ndarray, positions: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Strain `length / rest length - 1` (E,) of `edges` (E, 2) between vertex positions
+    `positions` and `rest` (N, 3) [m]."""
     rest_lengths = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1)
-    return (
-        np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1) / rest_lengths - 1
-    )
+    lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
+    return lengths / rest_lengths - 1.0
 
 
 def _closest_reach(plant, sensor, target: np.ndarray, starts: list[np.ndarray]) -> float:
@@ -126,7 +127,7 @@ def _closest_reach(plant, sensor, target: np.ndarray, starts: list[np.ndarray]) 
         result = Solve(ik.prog(), start)
         q = result.GetSolution(ik.q())
         context = plant.CreateDefaultContext()
-        plant.SetPositions(context, np.clip(q, *plant_limits(plant)))
+        plant.SetPositions(context, np.clip(q, *_limits(plant)))
         reached = plant.CalcPointsPositions(
             context, frame, sensor.p_BS.reshape(3, 1), plant.world_frame()
         ).ravel()
@@ -134,7 +135,8 @@ def _closest_reach(plant, sensor, target: np.ndarray, starts: list[np.ndarray]) 
     return best
 
 
-def plant_limits(plant) -> tuple[np.ndarray, np.ndarray]:
+def _limits(plant) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper joint position limits (nq,) [m, rad]."""
     return plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
 
 
@@ -254,7 +256,7 @@ def check_garment(
     # Reach of each route loop at the start of control.
     plant, sensor = handles.plant, handles.sensors[0]
     rng = np.random.default_rng(0)
-    lower, upper = plant_limits(plant)
+    lower, upper = _limits(plant)
     finite_lower, finite_upper = (
         np.where(np.isfinite(lower), lower, -np.pi),
         np.where(np.isfinite(upper), upper, np.pi),

@@ -258,6 +258,17 @@ def _task_name(task: str) -> str:
     return TASK_NAMES.get(task, task)
 
 
+def _task_by_controller(tasks, controllers, by_key: dict, describe) -> list[str]:
+    """Markdown table lines: a row per task, a column per controller, `describe(cell)` in
+    each cell (`-` where no trial ran)."""
+    lines = _header(["Task"] + [_controller_name(c) for c in controllers])
+    for task in tasks:
+        cells = [by_key.get((task, controller)) for controller in controllers]
+        row = [_task_name(task)] + [describe(cell) if cell else "-" for cell in cells]
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
+
+
 def _header(columns: Sequence[str]) -> list[str]:
     return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
 
@@ -295,13 +306,7 @@ def table1_markdown(cells: Sequence[dict], config: dict) -> str:
             ]
         lines.append("| " + " | ".join(row) + " |")
     lines += ["", "## Failure causes (number of trials)", ""]
-    lines += _header(["Task"] + [_controller_name(c) for c in controllers])
-    for task in tasks:
-        row = [_task_name(task)]
-        for controller in controllers:
-            cell = by_key.get((task, controller))
-            row.append(_failure_counts(cell) if cell else "-")
-        lines.append("| " + " | ".join(row) + " |")
+    lines += _task_by_controller(tasks, controllers, by_key, _failure_counts)
     lines += [
         "",
         "torn: an edge passed the fabric's limit strain; overforce: a sensed force passed "
@@ -314,13 +319,7 @@ def table1_markdown(cells: Sequence[dict], config: dict) -> str:
         "## Largest sensed force and strain per trial (median / 95th percentile)",
         "",
     ]
-    lines += _header(["Task"] + [_controller_name(c) for c in controllers])
-    for task in tasks:
-        row = [_task_name(task)]
-        for controller in controllers:
-            cell = by_key.get((task, controller))
-            row.append(_force_and_strain(cell) if cell else "-")
-        lines.append("| " + " | ".join(row) + " |")
+    lines += _task_by_controller(tasks, controllers, by_key, _force_and_strain)
     lines += ["", "Force as a fraction of F_max (and in N where the trials record F_max).", ""]
     return "\n".join(lines)
 
