@@ -57,10 +57,9 @@ def main(argv: list[str] | None = None) -> int:
             use_garment_description(scenario, args.garment)
             validate_scenario(scenario)
             print(
-                f"build.py: note: the {scenario.task} task's F_max ({scenario.f_max:g} N, "
-                "measured on its own garment) and cloth settings apply to this garment, "
-                "except those its description's material sets; `python -m models.garments "
-                f"check {args.garment} --task {scenario.task}` shows which",
+                f"build.py: note: the {scenario.task} task's cloth settings apply to this "
+                "garment, except those its description's material sets; `python -m "
+                f"models.garments check {args.garment} --task {scenario.task}` shows which",
                 file=sys.stderr,
             )
         # A bad garment, limb or policy file is found while building.

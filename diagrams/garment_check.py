@@ -36,7 +36,12 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.scenarios import ScenarioError, load_scenario, validate_scenario
+from diagrams.scenarios import (
+    ScenarioError,
+    load_scenario,
+    use_garment_description,
+    validate_scenario,
+)
 from models.garments import GENERATORS, GarmentError, render_garment
 from models.garments.checks import as_trimesh
 
@@ -93,7 +98,7 @@ def _scenario_with_garment(spec: str, task: str, seed: int, scenario_text: str):
     if spec in GENERATORS:
         scenario.garment.generator, scenario.garment.description = spec, ""
     elif Path(spec).suffix.lower() in (".yaml", ".yml"):
-        scenario.garment.description = str(Path(spec).resolve())
+        use_garment_description(scenario, spec)
     else:
         raise ScenarioError(
             f"'{spec}' is not a garment description: an OBJ file has no route or pins, so "
@@ -102,6 +107,9 @@ def _scenario_with_garment(spec: str, task: str, seed: int, scenario_text: str):
     scenario.garment.route, scenario.garment.pinned = [], []
     scenario.garment.resolution = 0.0
     validate_scenario(scenario)
+    # No trial runs, so no F_max is needed: an explicit one spares the garment's probe test.
+    if scenario.f_max == 0:
+        scenario.f_max = 1.0
     return scenario
 
 
@@ -211,8 +219,8 @@ def check_garment(
         report.warn(
             f"the garment description sets no cloth settings, so the {task} task's apply "
             f"(bending_compliance {params.bending_compliance:g} m/N, friction "
-            f"{params.friction:g}, substeps {params.substeps}, F_max {scenario.f_max:g} N "
-            "measured on the task's own garment); set `material:` in the description"
+            f"{params.friction:g}, substeps {params.substeps}); set `material:` in the "
+            "description"
         )
 
     # Settle, then the start pose.
