@@ -24,12 +24,13 @@ from diagrams.scenarios import (
     schema_fields,
 )
 from diagrams.trial import run_trial
+from systems.trial_monitor import FAILURES
 
 TASK = "tube"
 # A trial of 0.2 s simulated: enough to build every system and step each of them. An
 # explicit F_max spares a probe test for every drawn cloth setting.
 SHORT = {"timing": {"settle": 0.05, "interpolation": 0.05, "control": 0.1}, "f_max": 1.0}
-LABELS = {None, "torn", "timeout", "unstable"}
+LABELS = {None, *FAILURES}
 KINDS = ("in_range", "out_of_range", "wrong_type", "nan", "inf")
 WRONG_TYPES = st.sampled_from(["abc", [1.0], {"a": 1.0}, True])
 
