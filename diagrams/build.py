@@ -15,6 +15,7 @@ from pathlib import Path
 from diagrams.scenarios import (
     CONTROLLERS,
     ScenarioError,
+    add_garment_argument,
     known_tasks,
     load_scenario,
     use_garment_description,
@@ -27,13 +28,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--task", default="jacket", help=f"one of: {', '.join(known_tasks())}")
     parser.add_argument("--controller", choices=CONTROLLERS, default=None)
     parser.add_argument("--seed", type=int, default=None)
-    parser.add_argument(
-        "--garment",
-        type=Path,
-        default=None,
-        metavar="FILE.yaml",
-        help="garment description replacing the task's garment, route and pins",
-    )
+    add_garment_argument(parser)
     parser.add_argument("--scenario_text", default="", help="YAML overriding scenario fields")
     parser.add_argument("--no-meshcat", action="store_true", help="no visualization, no replay")
     parser.add_argument("--record", type=Path, default=None, metavar="PATH", help="HTML replay")

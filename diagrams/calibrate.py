@@ -53,6 +53,7 @@ from diagrams import probe
 from diagrams.scenarios import (
     Scenario,
     ScenarioError,
+    add_garment_argument,
     known_tasks,
     load_scenario,
     use_garment_description,
@@ -346,13 +347,7 @@ def garment_f_max(scenario: Scenario, *, progress=_stderr) -> FMax:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", required=True, help=f"one of: {', '.join(known_tasks())}")
-    parser.add_argument(
-        "--garment",
-        type=Path,
-        default=None,
-        metavar="FILE.yaml",
-        help="garment description replacing the task's garment, route and pins",
-    )
+    add_garment_argument(parser)
     parser.add_argument("--scenario_text", default="", help="YAML overriding scenario fields")
     parser.add_argument("--no-cache", action="store_true", help="recompute (and re-cache)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON line")

@@ -546,6 +546,17 @@ def load_scenario(
     return scenario
 
 
+def add_garment_argument(parser) -> None:
+    """`--garment FILE.yaml` on an argparse parser (see `use_garment_description`)."""
+    parser.add_argument(
+        "--garment",
+        type=Path,
+        default=None,
+        metavar="FILE.yaml",
+        help="garment description replacing the task's garment, route and pins",
+    )
+
+
 def use_garment_description(scenario: Scenario, path: Path | str) -> None:
     """Put the garment description at `path` into `scenario` with its own route and pins
     (`--garment FILE.yaml` of the command lines)."""

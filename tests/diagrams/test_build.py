@@ -7,22 +7,13 @@ from pathlib import Path
 
 import pytest
 
+from diagrams.batch import RESULT_FIELDS
 from diagrams.build import main
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SHORT = "timing: {settle: 0.1, interpolation: 0.1, control: 0.3}"
-FIELDS = {
-    "task",
-    "controller",
-    "seed",
-    "policy_seed",
-    "success",
-    "time_to_completion",
-    "failure",
-    "max_normalized_force",
-    "sim_seconds",
-    "wall_seconds",
-}
+# What `--json` prints: the trial's identity and what every trial function returns.
+FIELDS = {"task", "controller", "seed", "policy_seed", *RESULT_FIELDS}
 
 
 def test_unknown_task_exits_2_naming_the_known_tasks(capsys):
