@@ -9,6 +9,7 @@ and checks every value against `RULES` (`validate_scenario`): a bad value is a
 `ScenarioError` naming the field, the value and what is allowed.
 """
 
+import copy
 import math
 import types
 import typing
@@ -505,6 +506,31 @@ def known_tasks(scenarios_file: Path = SCENARIOS_FILE) -> list[str]:
     return [name for name in document if not name.startswith("_")]
 
 
+def _with_text(scenario: Scenario, scenario_text: str) -> Scenario:
+    """A copy of `scenario` with the YAML override `scenario_text` on top (not validated)."""
+    if not scenario_text.strip():
+        return copy.deepcopy(scenario)
+    try:
+        override = yaml.safe_load(scenario_text)
+    except yaml.YAMLError as error:
+        raise ScenarioError(f"bad scenario_text: {' '.join(str(error).split())}") from None
+    _check_shape(Scenario, override, "")
+    try:
+        return yaml_load_typed(
+            schema=Scenario, data=scenario_text, defaults=copy.deepcopy(scenario)
+        )
+    except Exception as error:  # noqa: BLE001 - pydrake's yaml raises several types
+        raise ScenarioError(f"bad scenario_text: {' '.join(str(error).split())}") from None
+
+
+def override_scenario(scenario: Scenario, scenario_text: str) -> Scenario:
+    """A copy of `scenario` with `scenario_text` (YAML, any subset of fields) on top,
+    checked like a loaded scenario (`validate_scenario`)."""
+    overridden = _with_text(scenario, scenario_text)
+    validate_scenario(overridden)
+    return overridden
+
+
 def load_scenario(
     task: str,
     *,
@@ -522,16 +548,7 @@ def load_scenario(
     if task not in tasks:
         raise ScenarioError(f"unknown task {task!r}; known tasks: {', '.join(tasks)}")
     scenario = yaml_load_typed(schema=Scenario, filename=str(scenarios_file), child_name=task)
-    if scenario_text.strip():
-        try:
-            override = yaml.safe_load(scenario_text)
-        except yaml.YAMLError as error:
-            raise ScenarioError(f"bad scenario_text: {' '.join(str(error).split())}") from None
-        _check_shape(Scenario, override, "")
-        try:
-            scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
-        except Exception as error:  # noqa: BLE001 - pydrake's yaml raises several types
-            raise ScenarioError(f"bad scenario_text: {' '.join(str(error).split())}") from None
+    scenario = _with_text(scenario, scenario_text)
     if controller is not None:
         scenario.controller = controller
     if seed is not None:
