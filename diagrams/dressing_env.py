@@ -89,14 +89,20 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.gym import DrakeGymEnv
 from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
 from diagrams.dressing import VELOCITY_INPUTS, DressingHandles, MakeDressingDiagram
-from diagrams.scenarios import Scenario, ScenarioError, load_scenario, use_garment_description
-from diagrams.trial import _json_able
+from diagrams.records import as_json
+from diagrams.scenarios import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    override_scenario,
+    use_garment_description,
+    validate_scenario,
+)
 from models.policy import SpherePolicy, policy_directory
 from systems.haptic_policy import sphere_policy_observations
 from systems.trial_monitor import TrialOutcome
@@ -124,17 +130,6 @@ def clip_rows(velocities: np.ndarray, bound: float) -> np.ndarray:
     norms = np.linalg.norm(boxed, axis=1, keepdims=True)
     over = norms > bound * (1.0 + _BALL_TOLERANCE)
     return np.where(over, boxed * (bound / np.where(over, norms, 1.0)), boxed)
-
-
-def override_scenario(scenario: Scenario, scenario_text: str) -> Scenario:
-    """A copy of `scenario` with `scenario_text` (YAML, any subset of fields) on top;
-    ScenarioError if it does not parse."""
-    try:
-        return yaml_load_typed(
-            schema=Scenario, data=scenario_text, defaults=copy.deepcopy(scenario)
-        )
-    except RuntimeError as error:
-        raise ScenarioError(f"bad scenario_text: {error}") from None
 
 
 class DressingObservation(LeafSystem):
@@ -285,6 +280,7 @@ class DressingEnv(DrakeGymEnv):
             if not Path(garment).is_file():
                 raise ScenarioError(f"garment description not found: {garment}")
             use_garment_description(scenario, garment)
+            validate_scenario(scenario)
         self._scenario = scenario
         self._action_mode = action_mode
         self._observation_mode = observation_mode
@@ -466,7 +462,7 @@ class DressingEnv(DrakeGymEnv):
             info.update(
                 seed=episode.scenario.seed,
                 friction=float(episode.handles.cloth_params.friction),
-                initial_condition=_json_able(episode.handles.initial_condition),
+                initial_condition=as_json(episode.handles.initial_condition),
             )
         return info
 
