@@ -230,7 +230,7 @@ def test_bad_arguments_are_clear_errors():
         DressingEnv(observation_mode="pixels")
     with pytest.raises(ScenarioError, match="unknown task"):
         DressingEnv(task="sock")
-    with pytest.raises(ScenarioError, match="bad scenario_text"):
+    with pytest.raises(ScenarioError, match="cloth.frictionn is not a scenario field"):
         DressingEnv(scenario_text="cloth: {frictionn: 1}")
     with pytest.raises(ScenarioError, match="not found"):
         DressingEnv(garment="no/such/garment.yaml")
