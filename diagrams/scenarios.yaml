@@ -75,10 +75,10 @@ tube:
 # first distance that passes (`python diagrams/task_checks.py --task jacket`, 200 states:
 # 38% in contact and 64% through the body at 0.81 m; 4.5% in contact at 0.82 m, 1% at
 # 0.83 m, none from 0.84 m).
-jacket:
+jacket: &jacket
   <<: *base
   task: jacket
-  limb:
+  limb: &jacket_limb
     model: arm
     base_translation: [0.1, -0.81, -0.4]
     base_rpy_deg: [0.0, 0.0, 90.0]
@@ -100,7 +100,7 @@ jacket:
 # waistband and out of the right leg; hip translation drawn in +-0.03 m and every joint in
 # +-0.05 rad (about 6 degrees). The hip is centred over the right half of the waistband so
 # that the thigh clears the pinned arcs.
-shorts:
+shorts: &shorts
   <<: *base
   task: shorts
   limb:
@@ -122,7 +122,7 @@ shorts:
 # the one nearest the pinned shoulder. The route starts at the armhole because the hand
 # starts above the hem. Joints drawn in +-0.15 rad (a 17 degree range), the elbow in
 # +-0.3 rad; the shoulder translates at most 0.1 m sideways and 0.45 m up.
-tshirt:
+tshirt: &tshirt
   <<: *base
   task: tshirt
   limb:
@@ -162,3 +162,34 @@ upper_body:
     <<: *control
     length_scale: 0.2
     linear_speed: 0.2  # length_scale x 1 m/s
+
+# The paper author's own garments (../shared/garments), each a task of its own with the limb,
+# cloth, control and timing of its generated counterpart, through a garment description that
+# poses, pins and routes it as that task does (issue 12). F_max: each garment's own, from the
+# probe test. Not part of the paper's Table I, whose garments are not published.
+# The author's jacket is 0.3 m deeper than the generated one: its arm's base was placed by the
+# jacket task's rule, from 0.78 m in front of the jacket's front (where the generated task's
+# search started) toward it in 1 cm steps to the first distance at which 5-40% of the drawn
+# states touch it and most straight hand-to-armhole segments cross it (`task_checks.py
+# --task jacketmedium`: 0% in contact down to y = -1.11 m, 1% at -1.10 m, 8.5% in contact
+# and 56.5% through the body at -1.09 m).
+jacketmedium:
+  <<: *jacket
+  task: jacketmedium
+  limb:
+    <<: *jacket_limb
+    base_translation: [0.1, -1.09, -0.4]
+  garment:
+    description: models/garment_descriptions/jacketmedium.yaml
+
+shorts_med:
+  <<: *shorts
+  task: shorts_med
+  garment:
+    description: models/garment_descriptions/shorts_med.yaml
+
+tshirt_m:
+  <<: *tshirt
+  task: tshirt_m
+  garment:
+    description: models/garment_descriptions/tshirt_m.yaml

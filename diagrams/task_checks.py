@@ -355,7 +355,15 @@ def _fraction_hand_inside_body(task: TaskStates, states: list[InitialState]) -> 
     return float(np.mean(inside))
 
 
-CHECK_FUNCTIONS = {"tshirt": tshirt_check, "jacket": jacket_check, "shorts": shorts_check}
+CHECK_FUNCTIONS = {
+    "tshirt": tshirt_check,
+    "jacket": jacket_check,
+    "shorts": shorts_check,
+    # The author's garments, each checked as its generated counterpart's task.
+    "tshirt_m": tshirt_check,
+    "jacketmedium": jacket_check,
+    "shorts_med": shorts_check,
+}
 
 
 def run_check(task_name: str, count: int = DEFAULT_STATES, scenario_text: str = "") -> dict:

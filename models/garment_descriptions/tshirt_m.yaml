@@ -12,9 +12,14 @@ pose:
 pin_sets:
   # The shoulder on the -x side, between the collar and the sleeve.
   minus_x_shoulder: {box_min: [-0.2, -0.2, -0.05], box_max: [-0.1, 0.2, 0.1]}
+loops:
+  # The -x sleeve's root: the ring where a plane across the sleeve, 0.32 m out from the axis
+  # (just beyond the body's widest point, 0.305 m), cuts it; the mesh has no seam loop.
+  right_armhole: {point: [-0.32, 0.0, -0.13], normal: [-1.0, 0.0, 0.0]}
 # Loops: 0 waist hem (66 vertices), 1 collar (31), 2 sleeve at -x (25), 3 sleeve at +x (25).
 pinned: [minus_x_shoulder]
-# Up through the body and out of the sleeve nearest the pinned shoulder.
-route: [0, 2]
+# Up through the body and out of the sleeve nearest the pinned shoulder, as the tshirt task:
+# the arm starts inside the body, above the hem, so the route starts at the sleeve's root.
+route: [right_armhole, 2]
 material:
   friction: 0.2  # Table I of the paper

@@ -12,6 +12,7 @@ from pydrake.systems.analysis import Simulator
 from diagrams.dressing import MakeDressingDiagram, uniform_rotation
 from diagrams.scenarios import CONTROLLERS, ScenarioError, known_tasks, load_scenario
 from diagrams.trial import run_trial
+from tests.conftest import SHARED_GARMENTS
 
 SHORT = "timing: {settle: 0.2, interpolation: 0.2, control: 0.6}"
 
@@ -29,7 +30,10 @@ def unconnected_inputs(diagram) -> list[str]:
 @pytest.mark.parametrize("controller", CONTROLLERS)
 @pytest.mark.parametrize("task", known_tasks())
 def test_every_task_and_controller_builds_fully_connected(task, controller):
-    diagram, handles = MakeDressingDiagram(load_scenario(task, controller=controller))
+    scenario = load_scenario(task, controller=controller)
+    if scenario.garment.description and not SHARED_GARMENTS.is_dir():
+        pytest.skip(f"{task} uses the author's garments, not found at {SHARED_GARMENTS}")
+    diagram, handles = MakeDressingDiagram(scenario)
     assert diagram.get_name() == f"dressing_{task}_{controller}"
     # SceneGraph's inputs are one pose port per geometry source; only the limb's is used.
     missing = [name for name in unconnected_inputs(diagram) if not name.startswith("scene_graph")]

@@ -367,10 +367,8 @@ material: {friction: 0.5, substeps: 12, self_collision: false}
 
 def test_shipped_description_of_the_real_tshirt(shared_garments):
     dut = load_garment_description(REPO_ROOT / "models" / "garment_descriptions" / "tshirt_m.yaml")
-    assert (dut.num_vertices, [len(ring) for ring in dut.loops.values()]) == (
-        2671,
-        [66, 31, 25, 25],
-    )
+    numbered = [len(ring) for name, ring in dut.loops.items() if name.startswith("loop_")]
+    assert (dut.num_vertices, numbered) == (2671, [66, 31, 25, 25])
     # Posed like the generated T-shirt: collar on top at the origin, sleeves along x.
     assert dut.vertices[dut.loops["loop_1"], 2].max() == pytest.approx(0.0, abs=1e-3)
     np.testing.assert_allclose(dut.loop_centroid("loop_1")[:2], 0.0, atol=2e-3)
@@ -379,8 +377,28 @@ def test_shipped_description_of_the_real_tshirt(shared_garments):
     assert right[0] < -0.4 and left[0] > 0.4 and abs(right[1] - left[1]) < 0.01
     pinned = dut.vertices[dut.pinned_indices()]
     assert len(pinned) > 10 and np.all(pinned[:, 0] < 0) and np.all(pinned[:, 2] > -0.06)
-    assert dut.route == ["loop_0", "loop_2"]
+    # The route of the tshirt task: from the -x sleeve's root (a ring across the sleeve,
+    # beyond the body) out of that sleeve.
+    assert dut.route == ["right_armhole", "loop_2"]
+    armhole = dut.vertices[dut.loops["right_armhole"]]
+    assert np.all(armhole[:, 0] < -0.3) and np.all(armhole[:, 0] > right[0])
     assert dut.material == {"friction": 0.2}
+
+
+def test_shipped_description_of_the_real_jacket(shared_garments):
+    dut = load_garment_description(
+        REPO_ROOT / "models" / "garment_descriptions" / "jacketmedium.yaml"
+    )
+    assert dut.num_vertices == 1641
+    # Posed like the generated jacket: collar on top at z = 0, front opening toward -y, the
+    # right cuff (loop_1) at -x.
+    assert dut.vertices[:, 2].max() == pytest.approx(0.0, abs=1e-3)
+    assert dut.loop_centroid("loop_0")[1] < 0 and dut.loop_centroid("loop_1")[0] < -0.5
+    assert dut.route == ["loop_0", "right_armhole", "loop_1"]
+    armhole = dut.vertices[dut.loops["right_armhole"]]
+    assert np.all(armhole[:, 0] < -0.4) and np.all(armhole[:, 0] > dut.loop_centroid("loop_1")[0])
+    pinned = dut.vertices[dut.pinned_indices()]
+    assert len(pinned) > 20 and np.all(pinned[:, 2] > -0.1) and np.all(np.abs(pinned[:, 0]) > 0.15)
 
 
 def test_description_loops_by_indices_and_by_plane(tmp_path):
