@@ -37,7 +37,7 @@ FORMAT_VERSION = 2
 POLICY_FILE = "policy.yaml"
 SHIPPED_POLICIES = ("haptic_sphere", "force_penalty")
 # The training seeds shipped per policy (models/policies/<name>/seed_<k>/).
-SHIPPED_SEEDS = {"haptic_sphere": (0, 1, 2), "force_penalty": (0, 1)}
+SHIPPED_SEEDS = {"haptic_sphere": (0, 1, 2), "force_penalty": (0, 1, 2)}
 SHIPPED = [(name, seed) for name in SHIPPED_POLICIES for seed in SHIPPED_SEEDS[name]]
 # The shipped policy of each dressing controller that uses one.
 CONTROLLER_POLICIES = {"haptic": "haptic_sphere", "penalty": "force_penalty"}

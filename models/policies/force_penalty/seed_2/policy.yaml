@@ -1,0 +1,117 @@
+format_version: 2
+name: force_penalty
+variant: penalty
+weights: weights.npz
+frame: canonical
+frame_description: e1 = unit target offset (the force's direction at zero offset), e2 = unit part of the
+  force orthogonal to e1 (zero where undefined); the MLP reads (offset.e1, force.e1, force.e2) and returns
+  the velocity along e1 and e2, sign-averaged over e2 and with the output at zero input subtracted (models/policy.py)
+architecture:
+  observation_size: 6
+  action_size: 3
+  network_inputs: 3
+  hidden_sizes:
+  - 32
+  - 32
+  activation: tanh
+  network_outputs: 2
+  output: 'linear: the mean of a diagonal Gaussian in world axes (log_std also stored, unused)'
+observation:
+  layout:
+  - target_x - x [m]
+  - target_y - y [m]
+  - target_z - z [m]
+  - force_x [-]
+  - force_y [-]
+  - force_z [-]
+  force: (d / r) n in the funnel; f / F_max on a limb
+  scaling: 'none: the network reads the observation as is'
+action_bound: 1.0
+action_clipping: the norm to bound
+time_step: 0.1
+sphere_radius: 0.2
+limb_transfer: 'act() works in funnel units (sphere radius 0.2 m, velocities in funnel m/s). On a limb
+  with length_scale = limb metres per funnel metre (e.g. sensor radius / sphere_radius): divide the position
+  part of the observation (target - x) by length_scale, feed the force part as f / F_max, and multiply
+  the returned velocity by length_scale. With a sensor radius of 0.04-0.06 m (length_scale 0.2-0.3) and
+  a guide target 0.05-0.15 m ahead (0.17-0.75 funnel m, farther than the success distance), the policy
+  runs near its bound of 1 funnel m/s, i.e. 0.2-0.3 m/s on the limb. The policy is a velocity field: it
+  may be queried at a finer control step (e.g. the 0.01 s cloth frame) than the 0.1 s funnel step.'
+task:
+  sphere_radius: 0.2
+  action_bound: 1.0
+  time_step: 0.1
+  success_distance: 0.1
+  deep_penetration_ratio: 0.5
+  success_bonus: 5.0
+  deep_penetration_penalty: 10.0
+  max_episode_steps: 1000
+  start_half_width: 0.5
+  reference_step_length: 0.1
+  force_penalty_weight: 10.0
+  terminate_on_deep_penetration: false
+funnel:
+  shape: frustum wall, throat ring centred on the target, axis through it
+  curriculum:
+    shallow:
+      throat_radius: 0.45
+      mouth_radius: 0.55
+      length: 0.2
+    wide:
+      throat_radius: 0.3
+      mouth_radius: 1.0
+      length: 1.0
+    ramp_fraction_of_iterations: 0.4
+training:
+  algorithm: TRPO (sb3-contrib)
+  iterations: 500
+  steps_per_iteration: 4000
+  parallel_envs: 100
+  seed: 2
+  frame: canonical
+  gamma: 0.99
+  gae_lambda: 0.95
+  target_kl: 0.01
+  critic_batch_size: 1000
+  n_critic_updates: 10
+  critic_learning_rate: 0.001
+  wall_seconds: 374.8
+  torch_threads: 1
+library_versions:
+  python: 3.11.7
+  numpy: 2.4.6
+  torch: 2.13.0+cpu
+  gymnasium: 1.4.0
+  stable_baselines3: 2.9.2
+  sb3_contrib: 2.9.2
+funnel_evaluation:
+  policy: force_penalty
+  episodes: 1000
+  seed: 7
+  time_step: 0.1
+  funnel:
+    throat_radius: 0.3
+    mouth_radius: 1.0
+    length: 1.0
+  success_rate: 1.0
+  deep_penetration_rate: 0.0
+  timeout_rate: 0.0
+  mean_steps_to_target: 5.102
+  mean_time_to_target: 0.5102000000000001
+  mean_speed: 0.952121061307539
+  mean_peak_force: 0.14072006940841675
+  mean_force: 0.018301777815948547
+  behind_wall_success_rate: 1.0
+  behind_wall_mean_force: 0.043583956142541444
+  behind_wall_share: 0.292
+  haptics_blind:
+    success_rate: 0.71
+    deep_penetration_rate: 0.29
+    timeout_rate: 0.0
+    mean_steps_to_target: 4.142253521126761
+    mean_time_to_target: 0.4142253521126761
+    mean_speed: 1.0
+    mean_peak_force: 0.27882489562034607
+    mean_force: 0.17934131371916628
+    behind_wall_success_rate: 0.00684931506849315
+    behind_wall_mean_force: 0.5244577220620876
