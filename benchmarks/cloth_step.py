@@ -13,8 +13,10 @@ turns in blocks of BLOCK_STEPS steps so that load on a shared machine hits both 
 the caches by the numpy step's temporaries, which no real use of the cloth does, and
 measured it 25-30% slower.)
 
-The scenario runs `--repeats` times (3) from rest. One JSON line per garment: vertices,
-substeps, the bending interval the solver chose, milliseconds of CPU time (this thread's,
+Each garment is of its fabric (`FABRICS`); `--resolution halved` halves every edge (a
+generated garment generated at twice its edges per metre, a real one subdivided).
+The scenario runs `--repeats` times (3) from rest. One JSON line per garment: its fabric,
+resolution, vertices, substeps, milliseconds of CPU time (this thread's,
 i.e. one core) per simulated second and the real-time factor (simulated / CPU time) of
 each backend in its fastest run (on this shared virtual machine the same run varies by up
 to 25% from one minute to the next; the fastest is the least disturbed), the median over
@@ -30,15 +32,19 @@ for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(variable, "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import inspect  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from models import garments  # noqa: E402
 from systems.cloth import STATUS_OK, ClothParams, ClothStepper  # noqa: E402
+from systems.cloth_topology import mesh_edges  # noqa: E402
 
 SHARED_GARMENTS = Path(__file__).resolve().parents[1].parent / "shared" / "garments"
 REAL = ("tshirt_m", "shorts_med", "jacketmedium", "test_sleeve_plane")
@@ -48,25 +54,108 @@ GENERATED = {
     "shorts": garments.make_shorts,
     "tshirt": garments.make_tshirt,
 }
+# Each garment's fabric (models/fabrics.py): the generated ones' as their tasks name it in
+# diagrams/scenarios.yaml, the author's by what they are.
+FABRICS = {
+    "tshirt_m": "knit_jersey",
+    "shorts_med": "woven_cotton",
+    "jacketmedium": "woven_shell",
+    "test_sleeve_plane": "knit_jersey",
+    "tube": "knit_jersey",
+    "jacket": "woven_shell",
+    "shorts": "woven_cotton",
+    "tshirt": "knit_jersey",
+}
+# The route a task's limb takes (loop names), where a garment is a task's: the probe test
+# presses its loops (diagrams/probe.py). tshirt_m: models/garment_descriptions/tshirt_m.yaml.
+TASK_ROUTES = {
+    "tshirt": ["right_armhole", "right_sleeve_opening"],
+    "tshirt_m": ["loop_0", "loop_2"],
+}
+RESOLUTIONS = ("mesh", "halved")
 ARM_SPEED = 0.3  # [m/s]
 BLOCK_STEPS = 25
 # (distance of the segment's ends behind the tip [m], radius [m]): hand, forearm, upper arm.
 ARM = ((0.0, 0.1, 0.035), (0.1, 0.35, 0.04), (0.35, 0.65, 0.05))
 
 
-def load(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vertices (N, 3) [m], faces (F, 3) and pinned indices of a benchmark garment."""
+@dataclass
+class BenchmarkGarment:
+    """A benchmark garment: vertices (N, 3) [m], faces (F, 3), pinned indices (P,), its
+    named loops (vertex rings), route (loop names) and fabric name."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    pinned: np.ndarray
+    loops: dict[str, np.ndarray]
+    route: list[str]
+    fabric: str
+
+
+def subdivided(garment: BenchmarkGarment) -> BenchmarkGarment:
+    """The garment with every triangle split into four at its edges' midpoints (half the
+    edge length); loops run through the midpoints of their edges, and a midpoint between
+    two pinned vertices is pinned."""
+    edges = mesh_edges(garment.faces)
+    num = garment.vertices.shape[0]
+    midpoints = num + np.arange(edges.shape[0])
+    keys = edges[:, 0] * num + edges[:, 1]
+
+    def midpoint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return midpoints[np.searchsorted(keys, np.minimum(a, b) * num + np.maximum(a, b))]
+
+    vertices = np.concatenate([garment.vertices, garment.vertices[edges].mean(axis=1)])
+    a, b, c = garment.faces.T
+    ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
+    corners = ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))
+    faces = np.concatenate([np.stack(corner, axis=1) for corner in corners])
+    loops = {
+        name: np.stack([ring, midpoint(ring, np.roll(ring, -1))], axis=1).reshape(-1)
+        for name, ring in garment.loops.items()
+    }
+    pinned = np.isin(edges, garment.pinned).all(axis=1)
+    return BenchmarkGarment(
+        vertices,
+        faces,
+        np.concatenate([garment.pinned, midpoints[pinned]]),
+        loops,
+        garment.route,
+        garment.fabric,
+    )
+
+
+def load_garment(name: str, resolution: str = "mesh") -> BenchmarkGarment:
+    """A benchmark garment at its own mesh or with half its edge length
+    (`resolution="halved"`: a generated garment generated at twice its edges per metre,
+    a real one subdivided)."""
+    if resolution not in RESOLUTIONS:
+        raise ValueError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}")
     if name in GENERATED:
-        garment = GENERATED[name]()
-        return garment.vertices, garment.faces, garment.pinned_indices()
+        make = GENERATED[name]
+        default = inspect.signature(make).parameters["resolution"].default
+        made = make(resolution=default * (2.0 if resolution == "halved" else 1.0))
+        route = TASK_ROUTES.get(name, made.route)
+        return BenchmarkGarment(
+            made.vertices, made.faces, made.pinned_indices(), made.loops, route, FABRICS[name]
+        )
     # The jacket's file is y-up, the others z-up (../shared/garments/README.md).
     rpy_deg = (90.0, 0.0, 0.0) if name == "jacketmedium" else (0.0, 0.0, 0.0)
-    garment = garments.load_obj_garment(SHARED_GARMENTS / f"{name}.obj", scale=1.4, rpy_deg=rpy_deg)
-    vertices = garment.vertices
+    made = garments.load_obj_garment(SHARED_GARMENTS / f"{name}.obj", scale=1.4, rpy_deg=rpy_deg)
+    vertices = made.vertices
     if name in ("tshirt_m", "shorts_med"):
-        highest = max(garment.loops, key=lambda loop: garment.loop_centroid(loop)[2])
-        return vertices, garment.faces, garment.loops[highest]
-    return vertices, garment.faces, np.flatnonzero(vertices[:, 2] > vertices[:, 2].max() - 0.03)
+        highest = max(made.loops, key=lambda loop: made.loop_centroid(loop)[2])
+        pinned = made.loops[highest]
+    else:
+        pinned = np.flatnonzero(vertices[:, 2] > vertices[:, 2].max() - 0.03)
+    route = [loop for loop in TASK_ROUTES.get(name, list(made.loops)[:1]) if loop in made.loops]
+    garment = BenchmarkGarment(vertices, made.faces, pinned, made.loops, route, FABRICS[name])
+    return subdivided(garment) if resolution == "halved" else garment
+
+
+def load(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices (N, 3) [m], faces (F, 3) and pinned indices of a benchmark garment."""
+    garment = load_garment(name)
+    return garment.vertices, garment.faces, garment.pinned
 
 
 def arm_capsules(vertices: np.ndarray, time_s: float) -> np.ndarray:
@@ -108,8 +197,12 @@ def simulate(
     return cpu, wall, observed
 
 
-def benchmark(name: str, params: ClothParams, seconds: float, repeats: int) -> dict:
-    vertices, faces, pinned = load(name)
+def benchmark(
+    name: str, params: ClothParams, seconds: float, repeats: int, resolution: str = "mesh"
+) -> dict:
+    garment = load_garment(name, resolution)
+    vertices, faces, pinned = garment.vertices, garment.faces, garment.pinned
+    params = dataclasses.replace(params, fabric=garment.fabric)
     # Compile (or load the cached compilation) outside the timing.
     ClothStepper(vertices, faces, pinned, params).step(arm_capsules(vertices, 0.0))
     steps = int(round(seconds / params.time_step))
@@ -119,11 +212,12 @@ def benchmark(name: str, params: ClothParams, seconds: float, repeats: int) -> d
     result = {
         "benchmark": "cloth_step",
         "garment": name,
+        "fabric": params.fabric,
+        "resolution": resolution,
         "vertices": int(vertices.shape[0]),
         "faces": int(faces.shape[0]),
         "pinned": int(len(pinned)),
         "substeps": params.substeps,
-        "bending_interval": compiled.bending_interval,
         "self_collision": params.self_collision,
         "capsules": len(ARM),
         "simulated_s": simulated,
@@ -152,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
     parser.add_argument("--substeps", type=int, default=ClothParams().substeps)
     parser.add_argument("--no-self-collision", action="store_true")
+    parser.add_argument("--resolution", choices=RESOLUTIONS, default="mesh")
     parser.add_argument(
         "--repeats", type=int, default=3, help="runs of the scenario; the fastest is reported"
     )
@@ -165,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"the real garments are not at {SHARED_GARMENTS}")
     params = ClothParams(substeps=args.substeps, self_collision=not args.no_self_collision)
     for name in args.garments:
-        print(json.dumps(benchmark(name, params, args.seconds, args.repeats)), flush=True)
+        result = benchmark(name, params, args.seconds, args.repeats, args.resolution)
+        print(json.dumps(result), flush=True)
     return 0
 
 

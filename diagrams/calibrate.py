@@ -13,8 +13,8 @@ What is probed: the scenario's garment posed as the scenario poses it (translati
 rotation; the tube task's random orientation is left out, so the garment hangs in its
 canonical orientation), pinned at the scenario's pins, with the route loops of the
 scenario, the trial's cloth parameters (the garment's material applied, as in a trial),
-the scenario's limit strain (`strain_limit`), and a probe of the radius of the limb's
-leading sensor (the end effector's capsule, e.g. the 3 cm hand of the arm).
+the scenario's limit strain (`strain_limit`; by default its fabric's), and a probe of the
+radius of the limb's leading sensor (the end effector's capsule, e.g. the 3 cm hand of the arm).
 
 The scenario's `f_max` field: 0 (the default) means "the garment's own F_max from the
 probe test"; a positive number is an explicit override, used as it is and recorded as
@@ -132,6 +132,7 @@ def probe_setup(scenario: Scenario) -> ProbeSetup:
 
     garment_config = dataclasses.replace(scenario.garment, random_orientation=False)
     garment, _ = make_garment(garment_config, np.random.default_rng(0))
+    params = garment_cloth_params(scenario, garment)
     return ProbeSetup(
         task=scenario.task,
         garment=garment.name,
@@ -140,9 +141,9 @@ def probe_setup(scenario: Scenario) -> ProbeSetup:
         pinned=garment.pinned_indices(),
         loops=garment.loops,
         route=list(garment.route),
-        params=garment_cloth_params(scenario, garment),
+        params=params,
         radius=leading_sensor_radius(scenario),
-        limit_strain=float(scenario.strain_limit),
+        limit_strain=float(scenario.strain_limit or params.material.limit_strain),
     )
 
 

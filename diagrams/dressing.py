@@ -414,7 +414,7 @@ def _add_monitoring(
             edges=np.column_stack([cloth.topology.stretch_i, cloth.topology.stretch_j]),
             rest_lengths=cloth.topology.stretch_rest,
             control_duration=timing.control,
-            strain_limit=scenario.strain_limit,
+            strain_limit=scenario.strain_limit or cloth.topology.limit_strain,
             force_limit=1.0,
             overforce_ends_trial=scenario.overforce_ends_trial,
             time_step=scenario.control.time_step,

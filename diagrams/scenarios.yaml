@@ -2,8 +2,11 @@
 # "_" is a task; they share `_base` through YAML anchors and merge keys (a merge is shallow,
 # so nested blocks merge their own anchors).
 #
-# Tearing: an edge stretched beyond 1.5 times its rest length (`strain_limit: 0.5`; the
-# settled garments peak at 0.04-0.3 near their pins). F_max: no task sets `f_max`, so every
+# Cloth: every task names its garment's fabric (`cloth.fabric`, models/fabrics.py), and
+# all use the same solver settings (`cloth.substeps`, chosen by the convergence rule of
+# benchmarks/force_convergence.py; results and the choice in results/force_convergence/).
+# Tearing: an edge stretched beyond its fabric's limit strain (no task sets
+# `strain_limit`, which would override it). F_max: no task sets `f_max`, so every
 # trial uses its garment's own F_max from the probe test (diagrams/probe.py, cached by
 # diagrams/calibrate.py; the tasks' values with their spread are in results/f_max/).
 #
@@ -17,10 +20,9 @@
 _base: &base
   controller: haptic
   seed: 0
-  strain_limit: 0.5
   cloth: &cloth
     time_step: 0.01
-    substeps: 10
+    substeps: 40
     friction: 0.2
     self_collision: true
   control: &control
@@ -38,10 +40,6 @@ _base: &base
 # A sphere through a cloth tube pinned at its entry ring (it drapes according to its
 # orientation, drawn uniform on the sphere); the path is the fixed straight line through
 # the rest positions of the rings, from 0.15 m before the entry to past the exit.
-# The tube's cloth takes 20 substeps: at 10 it stretched like rubber where the sphere
-# pushed it (edges at +44% under a 1.6 N push, more than a hundred edges past +10%), so
-# it tore by strain while the sensors felt a third of F_max; at 20 the same pushes raise
-# the force instead, which the sensors feel.
 tube:
   <<: *base
   task: tube
@@ -53,7 +51,7 @@ tube:
     random_orientation: true
   cloth: &tube_cloth
     <<: *cloth
-    substeps: 20
+    fabric: knit_jersey
   control:
     <<: *control
     straight_path: true
@@ -65,8 +63,7 @@ tube:
 # An arm in front of a jacket hanging from its shoulders enters through the front opening
 # and goes out of the right sleeve; every joint drawn uniformly in +-0.15 rad (a 17 degree
 # range) around the rest pose, the shoulder translation in +-0.03 m. The shoulder's
-# translation range is large (it ends inside the jacket). Jacket cloth is stiffer in
-# bending than the T-shirt's, so the sleeves keep an angle instead of hanging straight.
+# translation range is large (it ends inside the jacket).
 # The base is 0.81 m in front of the jacket: the paper's arm "occasionally starts in
 # contact with the garment" and "must move around and push through the hanging jacket
 # body", checked as: 5-40% of the drawn states touch the jacket as it settles around the arm
@@ -90,7 +87,7 @@ jacket: &jacket
     generator: jacket
   cloth:
     <<: *cloth
-    bending_compliance: 0.01
+    fabric: woven_shell
   control:
     <<: *control
     length_scale: 0.2
@@ -112,6 +109,9 @@ shorts: &shorts
     prismatic_range: 0.03
   garment:
     generator: shorts
+  cloth:
+    <<: *cloth
+    fabric: woven_cotton
   control:
     <<: *control
     length_scale: 0.2
@@ -137,6 +137,9 @@ tshirt: &tshirt
   garment:
     generator: tshirt
     route: [right_armhole, right_sleeve_opening]
+  cloth:
+    <<: *cloth
+    fabric: knit_jersey
   control:
     <<: *control
     length_scale: 0.15  # hand radius 0.03 m / funnel sphere radius 0.2 m

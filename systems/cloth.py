@@ -7,12 +7,15 @@ one step both the plain `ClothStepper` and the Drake `ClothSimulator` use: it va
 capsules, steps, and reports instability instead of raising.
 """
 
+import hashlib
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from models import fabrics
+from models.fabrics import Fabric
 from systems.cloth_kernels import (
     Motion,
     StepSettings,
@@ -42,42 +45,31 @@ class ClothParams:
 
     Attributes:
         time_step: [s] period of one cloth step.
-        substeps: substeps per step, one constraint sweep each (more = stiffer).
-        stretch_compliance: [m/N] XPBD compliance of the edge constraints (0 = inextensible
-            up to solver convergence).
-        bending_compliance: [m/N] XPBD compliance of the cross-edge bending constraints.
-        max_bending_interval: soft bending constraints are solved in every k-th substep
-            only, with the impulse of k substeps, k at most this (1 = every substep; see
-            `cloth_topology.soft_bending_interval`). Off (1) by default: solving bending
-            less often changes the steady contact force a limb feels (docs/architecture.md).
+        substeps: substeps per step, one constraint sweep each.
+        fabric: name of the cloth's `models.fabrics.Fabric` (stretch stiffness, bending
+            rigidity, area density and limit strain, from which every constraint's
+            compliance follows; see `systems.cloth_topology`).
         damping: [1/s] velocity decay rate applied to every free particle.
         friction: Coulomb friction coefficient between cloth and capsules [-].
         thickness: [m] gap kept between particles and capsule surfaces.
         self_collision: whether particles of the cloth push each other apart.
         self_collision_distance: [m] the smallest distance kept between two particles that
             are at least three times that far apart in the rest mesh.
-        area_density: [kg/m^2] mass per cloth area (0.2: a cotton T-shirt).
         max_speed: [m/s] a particle faster than this marks the cloth unstable.
 
-    The defaults were chosen on the paper author's T-shirt (2,671 vertices, scaled 1.4)
-    hanging from its collar: 10 substeps keep its largest edge strain near 13% after 2 s,
-    99% of the edges under 4% and the median under 0.1% (6 substeps: 27% and 8%; 14: 14%
-    and 2.5%); the shorts hanging from their waistband stay under 3%;
-    bending compliance 1 m/N lets the sleeves droop like cotton (0.01 holds them out like
-    card); damping 1/s settles the swing within about 2 s.
+    Damping 1/s settles a hanging garment's swing within about 2 s (the scenarios'
+    settling phase); it has no published source (a fabric's internal and air damping
+    depend on the motion) and is the simplest value that does that.
     """
 
     time_step: float = 0.01
     substeps: int = 10
-    stretch_compliance: float = 0.0
-    bending_compliance: float = 1.0
-    max_bending_interval: int = 1
+    fabric: str = "knit_jersey"
     damping: float = 1.0
     friction: float = 0.2
     thickness: float = 0.005
     self_collision: bool = True
     self_collision_distance: float = 0.01
-    area_density: float = 0.2
     max_speed: float = 30.0
 
     def validate(self) -> None:
@@ -85,27 +77,50 @@ class ClothParams:
         checks = [
             (self.time_step > 0, "time_step must be > 0"),
             (self.substeps >= 1, "substeps must be >= 1"),
-            (self.stretch_compliance >= 0, "stretch_compliance must be >= 0"),
-            (self.bending_compliance >= 0, "bending_compliance must be >= 0"),
-            (self.max_bending_interval >= 1, "max_bending_interval must be >= 1"),
+            (
+                self.fabric in fabrics.FABRICS,
+                f"fabric must be one of {', '.join(fabrics.FABRICS)}, got {self.fabric!r}",
+            ),
             (self.damping >= 0, "damping must be >= 0"),
             (self.friction >= 0, "friction must be >= 0"),
             (self.thickness >= 0, "thickness must be >= 0"),
             (self.self_collision_distance > 0, "self_collision_distance must be > 0"),
-            (self.area_density > 0, "area_density must be > 0"),
             (self.max_speed > 0, "max_speed must be > 0"),
         ]
         for ok, message in checks:
             if not ok:
                 raise ValueError(f"ClothParams: {message}")
 
+    @property
+    def material(self) -> Fabric:
+        """The named fabric."""
+        return fabrics.fabric(self.fabric)
+
+
+# Topologies built in this process, by mesh, pins and fabric (a batch of trials of one
+# task builds its garment's once); at most this many are kept.
+_TOPOLOGY_CACHE: dict[bytes, ClothTopology] = {}
+_TOPOLOGY_CACHE_SIZE = 8
+
 
 def make_topology(
     vertices: np.ndarray, faces: np.ndarray, pinned_indices: np.ndarray, params: ClothParams
 ) -> ClothTopology:
-    """`build_topology` with the area density of `params` (validated)."""
+    """`build_topology` with the fabric of `params` (validated), reused from an earlier
+    call with the same vertices, faces, pins and fabric (its arrays are never written)."""
     params.validate()
-    return build_topology(vertices, faces, pinned_indices, params.area_density)
+    material = params.material
+    key = hashlib.blake2b(repr(material).encode())
+    for array in (vertices, faces, pinned_indices):
+        array = np.asarray(array)
+        key.update(f"{array.dtype.str}{array.shape}".encode())
+        key.update(np.ascontiguousarray(array).tobytes())
+    digest = key.digest()
+    if digest not in _TOPOLOGY_CACHE:
+        if len(_TOPOLOGY_CACHE) >= _TOPOLOGY_CACHE_SIZE:
+            _TOPOLOGY_CACHE.pop(next(iter(_TOPOLOGY_CACHE)))
+        _TOPOLOGY_CACHE[digest] = build_topology(vertices, faces, pinned_indices, material)
+    return _TOPOLOGY_CACHE[digest]
 
 
 def capsule_rows(capsules: np.ndarray, num_capsules: int) -> np.ndarray:
@@ -132,16 +147,8 @@ def _frozen(positions: np.ndarray, velocities: np.ndarray) -> ClothStepResult:
 
 
 def prepare_constraints(topology: ClothTopology, params: ClothParams) -> SubstepConstraints:
-    """The constraint sweep of `topology` for the substep, compliances and bending interval
-    of `params`."""
-    return substep_constraints(
-        topology,
-        params.time_step / params.substeps,
-        params.stretch_compliance,
-        params.bending_compliance,
-        params.substeps,
-        params.max_bending_interval,
-    )
+    """The constraint sweep of `topology` for the substeps of `params`."""
+    return substep_constraints(topology, params.time_step / params.substeps, params.substeps)
 
 
 def advance_cloth(
@@ -167,7 +174,8 @@ def advance_cloth(
             and end of the step; None keeps the pinned particles where they are.
         backend: "numba" (compiled kernel) or "numpy" (vectorized reference).
         constraints: `prepare_constraints(topology, params)`, kept by the caller so that it
-            is not recomputed every step; None (or one made for other params) computes it.
+            is not recomputed every step; None (or one made for other substeps) computes
+            it. `topology` must be that of `params.fabric` (`make_topology`).
 
     Returns:
         The new state with status STATUS_OK, or, if the capsules are not finite or the new
@@ -186,10 +194,7 @@ def advance_cloth(
     new_velocities = np.array(velocities, dtype=np.float64, order="C")
     forces = np.empty_like(new_positions)
     substep = params.time_step / params.substeps
-    compliances = (float(params.stretch_compliance), float(params.bending_compliance))
-    if constraints is None or not constraints.matches(
-        substep, params.substeps, *compliances, params.max_bending_interval
-    ):
+    if constraints is None or not constraints.matches(substep, params.substeps):
         constraints = prepare_constraints(topology, params)
     motion = Motion(
         np.ascontiguousarray(pin_start, dtype=np.float64),
@@ -212,9 +217,7 @@ def advance_cloth(
             *state, topology.particles, constraints.sweep, topology.tethers, motion, settings
         )
     else:
-        num_pairs = step_cloth_reference(
-            *state, topology, *compliances, constraints.bending_interval, motion, settings
-        )
+        num_pairs = step_cloth_reference(*state, topology, substep, motion, settings)
     if not is_finite_and_slow(new_positions, new_velocities, params.max_speed):
         return _frozen(positions, velocities)
     return ClothStepResult(new_positions, new_velocities, forces, STATUS_OK, int(num_pairs))
@@ -301,12 +304,6 @@ class ClothStepper:
         self.contact_forces, self.status = result.contact_forces, result.status
         self.num_self_collision_pairs = result.num_self_collision_pairs
         return self.status
-
-    @property
-    def bending_interval(self) -> int:
-        """k: the bending constraints are solved in every k-th substep (see
-        `ClothParams.max_bending_interval`)."""
-        return self._constraints.bending_interval
 
     def max_edge_strain(self) -> float:
         """Largest edge strain `length / rest_length - 1` [-] now."""

@@ -5,32 +5,21 @@ The mesh's constraints, colours, tethers and masses are built once by
 
 Model (after Macklin et al., "Small steps in physics simulation", 2019, and the constraint
 set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps of length
-`h = dt / substeps`, each with one Gauss-Seidel sweep:
+`h = dt / substeps`, each with one Gauss-Seidel sweep (lambda starting at 0):
 
 1. pinned particles move to their targets, interpolated linearly over the step;
 2. free particles: `v += g h`, `v *= exp(-damping h)`, `x += v h`;
-3. bending: distance constraints between the two opposite vertices of every pair of
-   adjacent triangles (they also resist shear), XPBD with lambda starting at 0,
-   `dlambda = -C / (w_i + w_j + alpha_bend / (k h^2))`, solved in every k-th substep
-   only (k = 1, every substep, by default; a larger k is allowed only for soft bending,
-   see `soft_bending_interval`; the k in the compliance keeps the impulse that of k
-   substeps);
-4. stretch: the same on the mesh edges with `alpha_stretch`. Bending and stretch
-   constraints are each sorted by graph colour (constraints of one colour share no
-   particle), which fixes the Gauss-Seidel order, keeps consecutive updates independent
-   (fast), and lets the numpy reference vectorize each colour exactly. The compiled step
-   sweeps both sets as one array (`SubstepConstraints`, bending first) whose per-end
-   shares `w_i / (w_i + w_j + alpha / h^2)` are computed once per simulator;
-5. tethers (long-range attachments, as in PhysX cloth): a free particle that the mesh
-   connects to a pinned particle stays within its rest geodesic (shortest edge path)
-   distance of the nearest pinned particle, which stops stretch accumulating down a
-   hanging garment;
-6. self-collision (optional): particle pairs closer than `self_collision_distance` are
+3. bending, then stretch: the constraints of `systems.cloth_topology` with their
+   per-constraint compliances (from the fabric and the mesh), by graph colour, as one
+   sweep (`SubstepConstraints`) whose per-end shares are computed once per simulator;
+4. tethers: a free particle that the mesh connects to a pinned particle stays within
+   its tether length (the fabric's limit strain along the rest geodesic) of its anchor;
+5. self-collision (optional): particle pairs closer than `self_collision_distance` are
    pushed apart (Jacobi, averaged per particle). Candidate pairs come from a uniform grid
    built once per step, with a search radius that covers the motion during the step up to
    a closing speed of half a collision distance per step;
    pairs closer than 3 collision distances in the rest mesh are never candidates;
-7. capsule collision: every free particle is pushed out of every capsule to the distance
+6. capsule collision: every free particle is pushed out of every capsule to the distance
    `radius + thickness` from its axis (only particles that can reach the capsule during
    the step, chosen once per step, are examined), the capsule being interpolated linearly
    between its pose at the start and at the end of the step (so it moves a small fraction
@@ -39,7 +28,7 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
    `friction * penetration` (static), else shortened by that amount (kinetic). Overlap
    that already existed at the substep's start (a limb placed into the cloth) is removed
    without velocity, so it does not fling the cloth;
-8. `v = (x - x_before_substep) / h`.
+7. `v = (x - x_before_substep) / h`.
 
 Contact forces: a capsule correction `dx` [m] of particle `i` in a substep changes its
 velocity by `dx / h`, an impulse `m_i dx / h` [N s]. The contact force [N] reported for the
@@ -355,6 +344,30 @@ def _pull_tether(typingctx, x, i, anchor, length):
 
 
 @njit(cache=True)
+def _solve_bending_constraints(x, offsets, weights, steps):
+    """One Gauss-Seidel sweep of the hinges' bending constraints (see
+    `cloth_topology.SubstepConstraints`) over the padded flat positions x (LANES N,) [m]:
+    `C = sum_k weights[h, k] x_k` (3,) [m], then `x_k -= steps[h, k] C`."""
+    one, two = np.uint64(1), np.uint64(2)
+    for h in range(np.uint64(offsets.shape[0])):
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        for k in range(4):
+            o = np.uint64(offsets[h, k])
+            weight = weights[h, k]
+            cx += weight * x[o]
+            cy += weight * x[o + one]
+            cz += weight * x[o + two]
+        for k in range(4):
+            o = np.uint64(offsets[h, k])
+            step = steps[h, k]
+            x[o] -= step * cx
+            x[o + one] -= step * cy
+            x[o + two] -= step * cz
+
+
+@njit(cache=True)
 def _solve_distance_constraints(x, offset_i, offset_j, rest, share_i, share_j, first):
     """One Gauss-Seidel sweep of XPBD distance constraints `first:` (see
     `_project_distance`) over the padded flat positions x (LANES N,) [m]."""
@@ -639,9 +652,9 @@ class Motion(NamedTuple):
 
 
 class StepSettings(NamedTuple):
-    """gravity (3,) [m/s^2]; dt [s]; substeps (>= 1, a multiple of the sweep's bending
-    interval); damping [1/s]; friction [-] (Coulomb, cloth on capsules); thickness [m]
-    (gap kept from capsule surfaces); self_collision_distance [m] (0: off)."""
+    """gravity (3,) [m/s^2]; dt [s]; substeps (>= 1); damping [1/s]; friction [-]
+    (Coulomb, cloth on capsules); thickness [m] (gap kept from capsule surfaces);
+    self_collision_distance [m] (0: off)."""
 
     gravity: np.ndarray
     dt: float
@@ -670,9 +683,7 @@ def step_cloth(
         contact_forces: (N, 3) [N] output, the mean force the capsules exert on each
             particle during the step.
         particles, tethers: of the `ClothTopology`.
-        sweep: its `SubstepConstraints.sweep` for substeps of `dt / substeps` and the
-            cloth's compliances; the bending constraints (the first `num_bending`) are
-            solved in substeps 0, k, 2k, ... of the step, k = `sweep.bending_interval`.
+        sweep: its `SubstepConstraints.sweep` for substeps of `dt / substeps`.
         motion: the pins' and capsules' poses at the start and end of the step.
         settings: the step's constants.
 
@@ -680,7 +691,9 @@ def step_cloth(
         The number of self-collision candidate pairs used in this step.
     """
     mass, inverse_mass, pinned_indices, rest_positions = particles
-    offset_i, offset_j, con_rest, share_i, share_j, num_bending, bending_interval = sweep
+    offset_i, offset_j, con_rest, share_i, share_j, hinge_offsets, hinge_weights, hinge_steps = (
+        sweep
+    )
     tether_particle, tether_anchor, tether_length = tethers
     pin_start, pin_end, capsules_start, capsules_end = motion
     gravity, dt, substeps, damping, friction, thickness, self_collision_distance = settings
@@ -727,8 +740,8 @@ def step_cloth(
             for d in range(3):
                 x[LANES * i + d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
 
-        first = 0 if sub % bending_interval == 0 else num_bending
-        _solve_distance_constraints(x, offset_i, offset_j, con_rest, share_i, share_j, first)
+        _solve_bending_constraints(x, hinge_offsets, hinge_weights, hinge_steps)
+        _solve_distance_constraints(x, offset_i, offset_j, con_rest, share_i, share_j, 0)
         _solve_tethers(x, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
             _separate_pairs(x, inverse_mass, pairs, self_collision_distance, shift, count)

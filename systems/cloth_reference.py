@@ -29,10 +29,8 @@ def _candidate_pairs(
     return pairs.reshape(-1, 2)[np.einsum("ij,ij->i", rest_gap, rest_gap) >= exclusion**2]
 
 
-def _solve_distance_constraints(
-    positions: np.ndarray, colours: list[tuple], alpha_tilde: float
-) -> None:
-    for ci, cj, rest, wi, wj in colours:
+def _solve_distance_constraints(positions: np.ndarray, colours: list[tuple]) -> None:
+    for ci, cj, rest, wi, wj, alpha_tilde in colours:
         delta = np.take(positions, ci, axis=0) - np.take(positions, cj, axis=0)
         length = np.sqrt(np.einsum("ij,ij->i", delta, delta))
         denominator = wi + wj + alpha_tilde
@@ -43,9 +41,23 @@ def _solve_distance_constraints(
         positions[cj] -= (wj * s)[:, None] * delta
 
 
-def _by_colour(con_i, con_j, rest, offsets, inverse_mass) -> list[tuple]:
+def _solve_bending_constraints(positions: np.ndarray, colours: list[tuple]) -> None:
+    for index, weights, steps in colours:
+        c = np.einsum("hk,hkd->hd", weights, positions[index])
+        for k in range(4):
+            positions[index[:, k]] -= steps[:, k, None] * c
+
+
+def _by_colour(con_i, con_j, rest, alpha_tilde, offsets, inverse_mass) -> list[tuple]:
     return [
-        (con_i[a:b], con_j[a:b], rest[a:b], inverse_mass[con_i[a:b]], inverse_mass[con_j[a:b]])
+        (
+            con_i[a:b],
+            con_j[a:b],
+            rest[a:b],
+            inverse_mass[con_i[a:b]],
+            inverse_mass[con_j[a:b]],
+            alpha_tilde[a:b],
+        )
         for a, b in zip(offsets[:-1], offsets[1:], strict=True)
     ]
 
@@ -144,34 +156,41 @@ def step_cloth_reference(
     velocities: np.ndarray,
     contact_forces: np.ndarray,
     topology: ClothTopology,
-    stretch_compliance: float,
-    bending_compliance: float,
-    bending_interval: int,
+    substep: float,
     motion: Motion,
     settings: StepSettings,
 ) -> int:
     """Same units and result as `cloth_kernels.step_cloth`; in place of its
-    `SubstepConstraints` sweep it takes the stretch and bending constraints of the
-    `ClothTopology` with their colour offsets, the compliances [m/N] and the bending
-    interval [substeps]."""
+    `SubstepConstraints` sweep it takes the `ClothTopology` (its constraints by colour
+    and their compliances) and the substep length [s]."""
     mass, inverse_mass, pinned_indices, rest_positions = topology.particles
     tether_particle, tether_anchor, tether_length = topology.tethers
     pin_start, pin_end, capsules_start, capsules_end = motion
     gravity, dt, substeps, damping, friction, thickness, self_collision_distance = settings
-    t = topology
-    stretch_i, stretch_j, stretch_rest = t.stretch_i, t.stretch_j, t.stretch_rest
-    bending_i, bending_j, bending_rest = t.bending_i, t.bending_j, t.bending_rest
-    stretch_colour_offsets, bending_colour_offsets = (
-        t.stretch_colour_offsets,
-        t.bending_colour_offsets,
-    )
-    h = dt / substeps
+    h = substep
     decay = np.exp(-damping * h)
     free = np.flatnonzero(inverse_mass > 0.0)
     impulses = np.zeros_like(positions)
     caps_before = capsules_start.copy()
-    stretch = _by_colour(stretch_i, stretch_j, stretch_rest, stretch_colour_offsets, inverse_mass)
-    bending = _by_colour(bending_i, bending_j, bending_rest, bending_colour_offsets, inverse_mass)
+    t = topology
+    stretch = _by_colour(
+        t.stretch_i,
+        t.stretch_j,
+        t.stretch_rest,
+        t.stretch_compliance / (h * h),
+        t.stretch_colour_offsets,
+        inverse_mass,
+    )
+    w = inverse_mass[t.bending_index]
+    denominator = np.sum(w * t.bending_weights**2, axis=1) + t.bending_compliance / (h * h)
+    steps = np.zeros_like(t.bending_weights)
+    movable = denominator > 0.0
+    steps[movable] = w[movable] * t.bending_weights[movable] / denominator[movable, None]
+    offsets = t.bending_colour_offsets
+    bending = [
+        (t.bending_index[a:b], t.bending_weights[a:b], steps[a:b])
+        for a, b in zip(offsets[:-1], offsets[1:], strict=True)
+    ]
 
     pairs = np.zeros((0, 2), np.int64)
     if self_collision_distance > 0.0:
@@ -186,10 +205,8 @@ def step_cloth_reference(
         velocities[free] = (velocities[free] + gravity * h) * decay
         positions[free] += velocities[free] * h
         positions[pinned_indices] = (1.0 - fraction) * pin_start + fraction * pin_end
-        if sub % bending_interval == 0:
-            alpha_bend = bending_compliance / (bending_interval * h * h)
-            _solve_distance_constraints(positions, bending, alpha_bend)
-        _solve_distance_constraints(positions, stretch, stretch_compliance / (h * h))
+        _solve_bending_constraints(positions, bending)
+        _solve_distance_constraints(positions, stretch)
         _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
             _separate_pairs(positions, inverse_mass, pairs, self_collision_distance)

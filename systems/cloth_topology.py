@@ -1,22 +1,36 @@
-"""Mesh topology of the XPBD cloth: masses, constraint layout, graph colours and tethers.
+"""Mesh topology of the XPBD cloth: masses, constraints and their compliances from the
+fabric, graph colours and tethers.
 
 Built once per garment (the builder, apart from the step kernels of
-`systems.cloth_kernels`, as Newton keeps its model builder apart from its solvers):
+`systems.cloth_kernels`, as Newton keeps its model builder apart from its solvers).
 
-- masses: area density times a third of the area of every adjacent triangle, lumped on the
-  vertices;
-- stretch constraints: the unique mesh edges; bending constraints: distance constraints
-  between the two opposite vertices of every pair of adjacent triangles (they also resist
-  shear);
+Material: a `models.fabrics.Fabric` (stretch stiffness k_s [N/m], bending rigidity B
+[N m], area density rho [kg/m^2], limit strain). Every constraint gets its own XPBD
+compliance alpha [m/N] from the fabric and the constraint's rest geometry, so that the
+discrete energy approximates the continuum's at any mesh resolution:
+
+- masses: rho times a third of the area of every adjacent triangle, lumped on the vertices;
+- stretch: one distance constraint per mesh edge e, `C = |x_i - x_j| - L_e`, energy
+  `C^2 / (2 alpha_e)` with `alpha_e = L_e^2 / (k_s A_e)` (`stretch_compliances`), A_e
+  [m^2] the total area of the edge's triangles;
+- bending: one constraint per pair of triangles sharing an edge (a hinge: opposite
+  vertices p, q, shared edge a, b), the isometric bending model of Bergou, Wardetzky,
+  Harmon, Zorin and Grinspun ("A quadratic bending model for inextensible surfaces",
+  SGP 2006): the vector `C = sum_k K_k x_k` [m] of the hinge's four particles, with
+  cotangent weights K of the rest triangles, is zero for any flat (unfolded) hinge and
+  grows linearly with the fold; energy `|C|^2 / (2 alpha_h)` with
+  `alpha_h = (A0 + A1) / B` (`bending_compliances`). A fabric's natural state is flat,
+  so the rest shape of a garment (a tube, a sleeve) is held by its seams and pins, not by
+  a rest curvature;
 - each constraint set sorted by graph colour (constraints of one colour share no
   particle), which fixes the Gauss-Seidel order, keeps consecutive updates independent
   and lets the numpy reference vectorize each colour exactly;
 - tethers (long-range attachments, as in PhysX cloth): every free particle that the mesh
-  connects to a pinned one, its nearest pinned particle along mesh edges and that
-  edge-path length;
-- `SubstepConstraints`: both constraint sets as one array in their sweep order (bending
-  first), with the per-end XPBD correction shares of one substep length, computed once
-  per simulator.
+  connects to a pinned one stays within `(1 + limit_strain)` times its rest edge-path
+  distance of its nearest pinned particle: a physical limit (the fabric's limit strain
+  along the path), not a stiffness, since it acts only where the fabric would be torn;
+- `SubstepConstraints`: both constraint sets as one sweep (bending first), with the
+  per-end XPBD correction shares of one substep length, computed once per simulator.
 
 Arrays: positions `(N, 3)` float64 [m]; index arrays int64; the sweep's particle offsets
 uint32 `LANES * index` into the step kernels' padded flat positions.
@@ -30,11 +44,10 @@ import scipy.sparse
 from numba import njit
 from scipy.sparse.csgraph import dijkstra
 
+from models.fabrics import Fabric
+
 # Largest number of graph colours of one constraint set (one bit per colour per particle).
 _MAX_COLOURS = 64
-# Largest (bending interval x substep x angular frequency of the stiffest bending
-# constraint) at which bending is solved less often than every substep.
-SOFT_BENDING_LIMIT = 1.0
 # Within a step the substep kernels keep the positions padded to (x, y, z, 0) per particle,
 # so that the constraint sweep moves a particle with one vector load and one store.
 LANES = 4
@@ -59,35 +72,48 @@ class TetherArrays(NamedTuple):
 
 
 class ConstraintSweep(NamedTuple):
-    """The distance constraints of one substep in their Gauss-Seidel order (see
-    `SubstepConstraints`): offset_i, offset_j (M,) uint32, rest (M,) [m], share_i,
-    share_j (M,) [-], num_bending and bending_interval."""
+    """The constraints of one substep in their Gauss-Seidel order, bending then stretch,
+    each by colour (see `SubstepConstraints`).
+
+    offset_i, offset_j: (M,) uint32 `LANES * particle index` of each edge's two ends.
+    rest: (M,) [m] edge rest lengths.
+    share_i, share_j: (M,) [-] what each end takes of a correction,
+        `w_i / (w_i + w_j + alpha / h^2)`.
+    hinge_offsets: (H, 4) uint32 `LANES * index` of each hinge's p, q, a, b.
+    hinge_weights: (H, 4) [-] their K.
+    hinge_steps: (H, 4) [-] `w_k K_k / (sum_l w_l K_l^2 + alpha / h^2)`: particle k moves
+        by `-hinge_steps[h, k] C` (0 where every particle of the hinge is pinned).
+    """
 
     offset_i: np.ndarray
     offset_j: np.ndarray
     rest: np.ndarray
     share_i: np.ndarray
     share_j: np.ndarray
-    num_bending: int
-    bending_interval: int
+    hinge_offsets: np.ndarray
+    hinge_weights: np.ndarray
+    hinge_steps: np.ndarray
 
 
 @dataclass(frozen=True)
 class ClothTopology:
-    """Constraint layout and masses of one cloth mesh, precomputed once.
+    """Constraint layout, compliances and masses of one cloth mesh of one fabric.
 
     Attributes:
         rest_positions: (N, 3) [m] the mesh as given.
-        mass: (N,) [kg] lumped vertex masses (area density times a third of the area of
-            every adjacent triangle).
+        mass: (N,) [kg] lumped vertex masses.
         inverse_mass: (N,) [1/kg], 0 for pinned particles.
         pinned_indices: (P,) int64 sorted indices of the pinned particles.
-        stretch_i, stretch_j, stretch_rest: (E,) the unique mesh edges [m], by colour.
+        stretch_i, stretch_j, stretch_rest, stretch_compliance: (E,) the unique mesh edges,
+            their rest lengths [m] and compliances [m/N], by colour.
         stretch_colour_offsets: (n + 1,) colour c owns `offsets[c]:offsets[c + 1]`.
-        bending_i, bending_j, bending_rest, bending_colour_offsets: the same for the
-            opposite-vertex pairs of adjacent triangles.
+        bending_index: (H, 4) int64 every hinge's p, q (opposite vertices), a, b (shared
+            edge), by colour; bending_weights: (H, 4) [-] their K;
+            bending_compliance: (H,) [m/N]; bending_colour_offsets as for stretch.
         tether_particle, tether_anchor, tether_length: (T,) free particle, its nearest
-            pinned particle along mesh edges, and that edge-path length [m].
+            pinned particle along mesh edges, and `(1 + limit_strain)` times that
+            edge-path length [m].
+        limit_strain: [-] the fabric's.
     """
 
     rest_positions: np.ndarray
@@ -97,14 +123,16 @@ class ClothTopology:
     stretch_i: np.ndarray
     stretch_j: np.ndarray
     stretch_rest: np.ndarray
+    stretch_compliance: np.ndarray
     stretch_colour_offsets: np.ndarray
-    bending_i: np.ndarray
-    bending_j: np.ndarray
-    bending_rest: np.ndarray
+    bending_index: np.ndarray
+    bending_weights: np.ndarray
+    bending_compliance: np.ndarray
     bending_colour_offsets: np.ndarray
     tether_particle: np.ndarray
     tether_anchor: np.ndarray
     tether_length: np.ndarray
+    limit_strain: float
 
     @property
     def num_particles(self) -> int:
@@ -135,38 +163,129 @@ def mesh_edges(faces: np.ndarray) -> np.ndarray:
     return mesh_edges_with_counts(faces)[0]
 
 
-def bending_pairs(faces: np.ndarray) -> np.ndarray:
-    """Opposite-vertex pairs (B, 2) int64 of every two triangles sharing an edge.
+def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Areas (F,) [m^2] of the triangles `faces` (F, 3) of `vertices` (N, 3) [m]."""
+    corners = vertices[faces]
+    return 0.5 * np.linalg.norm(
+        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+    )
 
-    Pairs that are mesh edges themselves or repeat are dropped; at an edge shared by more
-    than two triangles, consecutive triangles are paired.
+
+def stretch_compliances(
+    vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, stretch_stiffness: float
+) -> np.ndarray:
+    """XPBD compliance (E,) [m/N] of each edge (E, 2) of the mesh for a sheet of stretch
+    stiffness k_s [N/m]: `alpha_e = L_e^2 / (k_s A_e)`.
+
+    Derivation. A distance constraint of compliance alpha is a spring of stiffness
+    k_e = 1 / alpha [N/m]. On a mesh of equilateral triangles of side L, give every edge
+    the stiffness `k_e = k_s A_e / L^2`, A_e the area of its two triangles
+    (`sqrt(3) L^2 / 2`), i.e. `k_e = sqrt(3) k_s / 2`. Such a spring lattice is an
+    isotropic sheet of 2-D Young's modulus `2 k_e / sqrt(3)` (Poisson ratio 1/3): exactly
+    k_s, whatever L, so the same fabric behaves alike at any resolution. Boundary edges
+    (one triangle) carry half, the half-width strip they represent. On other triangle
+    shapes the mapping is the same rule, approximate (a square grid with diagonals, under
+    uniaxial strain, stores 11% more energy than the continuum).
     """
+    lengths2 = np.sum((vertices[edges[:, 0]] - vertices[edges[:, 1]]) ** 2, axis=1)
+    return lengths2 / (stretch_stiffness * edge_areas(vertices, faces, edges))
+
+
+def edge_areas(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Total area (E,) [m^2] of the triangles adjacent to each edge (E, 2) (sorted rows,
+    as `mesh_edges` gives them)."""
+    areas = np.repeat(triangle_areas(vertices, faces), 3)
+    pairs = np.sort(np.stack([faces[:, [0, 1, 2]], faces[:, [1, 2, 0]]], axis=2), axis=2)
+    pairs = pairs.reshape(-1, 2)
+    stride = int(vertices.shape[0])
+    keys = pairs[:, 0] * stride + pairs[:, 1]
+    edge_keys = edges[:, 0] * stride + edges[:, 1]
+    index = np.searchsorted(edge_keys, keys)
+    return np.bincount(index, areas, minlength=edges.shape[0])
+
+
+def hinges(faces: np.ndarray) -> np.ndarray:
+    """Hinges (H, 4) int64 `[p, q, a, b]`: two triangles sharing the edge (a, b), with
+    opposite vertices p < q.
+
+    Hinges whose (p, q) is a mesh edge itself or repeats an earlier hinge's are dropped;
+    at an edge shared by more than two triangles, consecutive triangles are paired.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
     half_edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     opposite = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
     keys = np.sort(half_edges, axis=1)
     order = np.lexsort((keys[:, 1], keys[:, 0]))
     keys, opposite = keys[order], opposite[order]
     same = np.all(keys[1:] == keys[:-1], axis=1)
-    pairs = np.stack([opposite[:-1][same], opposite[1:][same]], axis=1)
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    if pairs.size == 0:
-        return np.zeros((0, 2), np.int64)
-    pairs = np.unique(np.sort(pairs, axis=1), axis=0).astype(np.int64)
+    pairs = np.sort(np.stack([opposite[:-1][same], opposite[1:][same]], axis=1), axis=1)
+    found = np.concatenate([pairs, keys[:-1][same]], axis=1)
+    found = found[found[:, 0] != found[:, 1]]
+    if found.size == 0:
+        return np.zeros((0, 4), np.int64)
+    _, first = np.unique(found[:, :2], axis=0, return_index=True)
+    found = found[np.sort(first)]
     edges = mesh_edges(faces)
-    stride = int(max(pairs.max(), edges.max())) + 1
-    is_edge = np.isin(pairs[:, 0] * stride + pairs[:, 1], edges[:, 0] * stride + edges[:, 1])
-    return pairs[~is_edge]
+    stride = int(max(found.max(), edges.max())) + 1
+    is_edge = np.isin(found[:, 0] * stride + found[:, 1], edges[:, 0] * stride + edges[:, 1])
+    return found[~is_edge].astype(np.int64)
+
+
+def _cotangent(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Cotangent (M,) of the angle between the rows of u and v (M, 3)."""
+    return np.einsum("ij,ij->i", u, v) / np.linalg.norm(np.cross(u, v), axis=1)
+
+
+def hinge_weights(vertices: np.ndarray, hinge: np.ndarray) -> np.ndarray:
+    """Bergou et al.'s (2006) weights K (H, 4) of each hinge's p, q, a, b (rows of
+    `hinges`) in the rest mesh `vertices` (N, 3) [m]: with e0 = b - a,
+    `K_p = -cot(e0, p - a) - cot(-e0, p - b)`, `K_q = -cot(e0, q - a) - cot(-e0, q - b)`,
+    `K_a = cot(-e0, p - b) + cot(-e0, q - b)`, `K_b = cot(e0, p - a) + cot(e0, q - a)`
+    (cotangents of the triangles' angles at a and b). They sum to zero and
+    `sum_k K_k x_k = 0` for every planar placement of the hinge's two triangles, so C
+    measures the fold; they depend only on the triangles' own angles, not on the rest
+    fold."""
+    p, q, a, b = (vertices[hinge[:, k]] for k in range(4))
+    edge = b - a
+    at_a_p, at_a_q = _cotangent(edge, p - a), _cotangent(edge, q - a)
+    at_b_p, at_b_q = _cotangent(-edge, p - b), _cotangent(-edge, q - b)
+    return np.stack([-at_a_p - at_b_p, -at_a_q - at_b_q, at_b_p + at_b_q, at_a_p + at_a_q], axis=1)
+
+
+def bending_compliances(
+    vertices: np.ndarray, hinge: np.ndarray, bending_rigidity: float
+) -> np.ndarray:
+    """XPBD compliance (H,) [m/N] of each hinge's bending constraint for bending rigidity
+    B [N m]: `alpha_h = (A0 + A1) / B`, A0, A1 [m^2] the areas of its two triangles.
+
+    Derivation. A plate of bending rigidity B bent to curvature kappa stores
+    `B kappa^2 / 2` per area. Bergou et al. (2006) show that `sum_h 3 |C_h|^2 / (A0 + A1)`
+    approximates the integral of the squared curvature; on a mesh of equilateral
+    triangles wrapped on a cylinder of curvature kappa it is `3 kappa^2` times the area,
+    in any direction (tests/systems/test_cloth_fabric.py checks it), so the hinge
+    energies `|C|^2 / (2 alpha)` sum to the plate's with `1 / alpha = B / (A0 + A1)`.
+    alpha scales with the square of the mesh's edge length, as `|C|^2` does for a given
+    curvature, which leaves the energy per area the same at any resolution. On a square
+    grid with alternating diagonals the same sum is half the equilateral mesh's along
+    the grid lines and 1.25 times it along the diagonals: hinge energies depend on the
+    bending direction on such meshes.
+    """
+    p, q, a, b = (vertices[hinge[:, k]] for k in range(4))
+    area_p = 0.5 * np.linalg.norm(np.cross(a - p, b - p), axis=1)
+    area_q = 0.5 * np.linalg.norm(np.cross(a - q, b - q), axis=1)
+    return (area_p + area_q) / bending_rigidity
 
 
 @njit(cache=True)
 def _greedy_colours(pairs: np.ndarray, num_particles: int) -> np.ndarray:
-    """Colour of each constraint (smallest colour free at both of its particles); -1 if
-    more than 64 colours would be needed."""
+    """Colour of each constraint (M, k) on k particles (the smallest colour free at all of
+    them); -1 if more than 64 colours would be needed."""
     used = np.zeros(num_particles, np.int64)
     colours = np.empty(pairs.shape[0], np.int64)
     for c in range(pairs.shape[0]):
-        i, j = pairs[c, 0], pairs[c, 1]
-        taken = used[i] | used[j]
+        taken = np.int64(0)
+        for k in range(pairs.shape[1]):
+            taken |= used[pairs[c, k]]
         colour = 0
         while colour < _MAX_COLOURS and (taken >> colour) & 1:
             colour += 1
@@ -174,25 +293,20 @@ def _greedy_colours(pairs: np.ndarray, num_particles: int) -> np.ndarray:
             colours[c] = -1
             continue
         colours[c] = colour
-        used[i] |= np.int64(1) << colour
-        used[j] |= np.int64(1) << colour
+        for k in range(pairs.shape[1]):
+            used[pairs[c, k]] |= np.int64(1) << colour
     return colours
 
 
-def colour_sorted(
-    pairs: np.ndarray, vertices: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Constraint pairs (M, 2) sorted by graph colour: (i, j, rest lengths, offsets)."""
-    colours = _greedy_colours(pairs, vertices.shape[0])
+def colour_order(pairs: np.ndarray, num_particles: int) -> tuple[np.ndarray, np.ndarray]:
+    """The order (M,) that sorts constraints (M, k) on k particles by graph colour, and
+    the colour offsets (n + 1,)."""
+    colours = _greedy_colours(pairs, num_particles)
     if np.any(colours < 0):
         raise ValueError(f"the cloth mesh needs more than {_MAX_COLOURS} constraint colours")
     order = np.argsort(colours, kind="stable")
     counts = np.bincount(colours, minlength=int(colours.max(initial=-1)) + 1)
-    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    sorted_pairs = pairs[order]
-    i = np.ascontiguousarray(sorted_pairs[:, 0])
-    j = np.ascontiguousarray(sorted_pairs[:, 1])
-    return i, j, np.linalg.norm(vertices[i] - vertices[j], axis=1), offsets
+    return order, np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
 
 def geodesic_tethers(
@@ -214,18 +328,20 @@ def geodesic_tethers(
 
 
 def build_topology(
-    vertices: np.ndarray, faces: np.ndarray, pinned_indices: np.ndarray, area_density: float
+    vertices: np.ndarray, faces: np.ndarray, pinned_indices: np.ndarray, fabric: Fabric
 ) -> ClothTopology:
-    """Precompute the constraints, colours, tethers and masses of a triangle mesh.
+    """Precompute the constraints, compliances, colours, tethers and masses of a triangle
+    mesh of `fabric` (see the module docstring).
 
     Args:
         vertices: (N, 3) [m] rest positions.
         faces: (F, 3) integer vertex indices.
         pinned_indices: (P,) indices of particles pinned to their targets.
-        area_density: [kg/m^2].
+        fabric: the cloth's material.
 
     Raises:
-        ValueError: for empty, non-finite or out-of-range input, or triangles of zero area.
+        ValueError: for empty, non-finite or out-of-range input, triangles of zero area,
+            or a fabric with a non-positive property.
     """
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.asarray(faces)
@@ -244,180 +360,119 @@ def build_topology(
         raise ValueError(f"faces index vertices outside [0, {num})")
     if pinned.size and (pinned[0] < 0 or pinned[-1] >= num):
         raise ValueError(f"pinned indices outside [0, {num})")
-    if not area_density > 0:
-        raise ValueError(f"area_density must be > 0, got {area_density}")
+    fabric.validate()
 
-    corners = vertices[faces]
-    areas = 0.5 * np.linalg.norm(
-        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
-    )
+    areas = triangle_areas(vertices, faces)
     if np.any(areas <= 1e-12):
         raise ValueError(f"{int(np.sum(areas <= 1e-12))} degenerate (zero-area) triangles")
-    mass = area_density * np.bincount(faces.reshape(-1), np.repeat(areas / 3.0, 3), minlength=num)
+    mass = fabric.area_density * np.bincount(
+        faces.reshape(-1), np.repeat(areas / 3.0, 3), minlength=num
+    )
     if np.any(mass <= 0):
         raise ValueError(f"{int(np.sum(mass <= 0))} vertices belong to no triangle")
     inverse_mass = 1.0 / mass
     inverse_mass[pinned] = 0.0
 
     edges = mesh_edges(faces)
-    stretch = colour_sorted(edges, vertices)
-    bending = colour_sorted(bending_pairs(faces), vertices)
-    tether = geodesic_tethers(vertices, edges, pinned, inverse_mass)
+    stretch_order, stretch_offsets = colour_order(edges, num)
+    stretch = edges[stretch_order]
+    stretch_compliance = stretch_compliances(vertices, faces, edges, fabric.stretch_stiffness)
+    hinge = hinges(faces)
+    bending_order, bending_offsets = colour_order(hinge, num)
+    hinge = np.ascontiguousarray(hinge[bending_order])
+    particle, anchor, path = geodesic_tethers(vertices, edges, pinned, inverse_mass)
     return ClothTopology(
         rest_positions=vertices.copy(),
         mass=mass,
         inverse_mass=inverse_mass,
         pinned_indices=pinned,
-        stretch_i=stretch[0],
-        stretch_j=stretch[1],
-        stretch_rest=stretch[2],
-        stretch_colour_offsets=stretch[3],
-        bending_i=bending[0],
-        bending_j=bending[1],
-        bending_rest=bending[2],
-        bending_colour_offsets=bending[3],
-        tether_particle=tether[0],
-        tether_anchor=tether[1],
-        tether_length=tether[2],
+        stretch_i=np.ascontiguousarray(stretch[:, 0]),
+        stretch_j=np.ascontiguousarray(stretch[:, 1]),
+        stretch_rest=np.linalg.norm(vertices[stretch[:, 0]] - vertices[stretch[:, 1]], axis=1),
+        stretch_compliance=stretch_compliance[stretch_order],
+        stretch_colour_offsets=stretch_offsets,
+        bending_index=hinge,
+        bending_weights=hinge_weights(vertices, hinge),
+        bending_compliance=bending_compliances(vertices, hinge, fabric.bending_rigidity),
+        bending_colour_offsets=bending_offsets,
+        tether_particle=particle,
+        tether_anchor=anchor,
+        tether_length=(1.0 + fabric.limit_strain) * path,
+        limit_strain=float(fabric.limit_strain),
     )
 
 
 @dataclass(frozen=True)
 class SubstepConstraints:
     """The bending then the stretch constraints of a `ClothTopology` in their Gauss-Seidel
-    order (each set by colour), with the XPBD correction shares of one substep length.
+    order (each set by colour), with the XPBD correction shares of one substep length
+    `h` [s] (`sweep`, a `ConstraintSweep` the step kernel takes as it is; see there).
 
-    Attributes (`sweep`, a `ConstraintSweep` the step kernel takes as it is):
-        offset_i, offset_j: (M,) uint32 offsets `LANES * particle index` of the two ends in
-            the padded flat positions of a step (unsigned: no negative-index handling in
-            the hot loop).
-        rest: (M,) [m] rest lengths.
-        share_i, share_j: (M,) [-] `w_i / (w_i + w_j + alpha / h^2)` and the same for j, the
-            part of the correction each end takes (0 where both ends are pinned); for the
-            bending constraints `alpha_bend / (k h^2)` (see `substep_constraints`).
-        num_bending: the first `num_bending` constraints are the bending ones.
-        bending_interval: k, the bending constraints are solved in substeps 0, k, 2k, ...
-        substep, substeps, stretch_compliance, bending_compliance, max_bending_interval:
-            [s], [-], [m/N], [m/N], [-] what the shares were computed for.
+    One Gauss-Seidel sweep per substep with lambda starting at 0 (Macklin et al., "Small
+    steps in physics simulation", 2019): a constraint's correction is
+    `-C / (sum_k w_k |grad_k C|^2 + alpha / h^2)` along its gradient, particle k taking
+    `w_k grad_k C` of it; for an edge, `grad C` is the unit vector between its ends, for a
+    hinge's (linear, vector) C it is K_k times the identity.
+
+    Attributes: sweep; substep [s] and substeps [-], what the shares were computed for.
     """
 
     sweep: ConstraintSweep
     substep: float
     substeps: int
-    stretch_compliance: float
-    bending_compliance: float
-    max_bending_interval: int
 
-    @property
-    def bending_interval(self) -> int:
-        return self.sweep.bending_interval
-
-    def matches(
-        self,
-        substep: float,
-        substeps: int,
-        stretch_compliance: float,
-        bending_compliance: float,
-        max_bending_interval: int,
-    ) -> bool:
-        """Whether the shares are those of `substeps` substeps of `substep` [s], these
-        compliances [m/N] and this largest bending interval."""
-        return (
-            self.substep == substep
-            and self.substeps == substeps
-            and self.stretch_compliance == stretch_compliance
-            and self.bending_compliance == bending_compliance
-            and self.max_bending_interval == max_bending_interval
-        )
-
-
-def soft_bending_interval(
-    topology: ClothTopology,
-    substep: float,
-    bending_compliance: float,
-    substeps: int,
-    max_interval: int,
-) -> int:
-    """The largest k <= `max_interval` dividing `substeps` for which the bending constraints
-    can be solved once every k substeps of `substep` [s]: k h times the angular frequency
-    `sqrt((w_i + w_j) / alpha_bend)` [1/s] of the stiffest bending constraint stays within
-    `SOFT_BENDING_LIMIT`. Beyond it the once-every-k impulse no longer approximates k small
-    ones (a jacket's bending at 1e-2 m/N gains energy at k = 2); 1 for rigid bending."""
-    if max_interval < 1:
-        raise ValueError(f"max_interval must be >= 1, got {max_interval}")
-    if bending_compliance <= 0 or topology.bending_i.shape[0] == 0:
-        return 1
-    inverse_mass = topology.inverse_mass
-    stiffest = np.max(inverse_mass[topology.bending_i] + inverse_mass[topology.bending_j])
-    frequency = np.sqrt(stiffest / bending_compliance)
-    for k in range(min(max_interval, substeps), 1, -1):
-        if substeps % k == 0 and frequency * k * substep <= SOFT_BENDING_LIMIT:
-            return k
-    return 1
+    def matches(self, substep: float, substeps: int) -> bool:
+        """Whether the shares are those of `substeps` substeps of `substep` [s]."""
+        return self.substep == substep and self.substeps == substeps
 
 
 def substep_constraints(
-    topology: ClothTopology,
-    substep: float,
-    stretch_compliance: float,
-    bending_compliance: float,
-    substeps: int = 1,
-    max_bending_interval: int = 1,
+    topology: ClothTopology, substep: float, substeps: int = 1
 ) -> SubstepConstraints:
-    """Precompute the constraint sweep of `topology` for substeps of `substep` [s] and the
-    compliances [m/N] (computed once per simulator rather than once per step), with the
-    bending constraints solved once every `soft_bending_interval` substeps.
-
-    A bending constraint solved once every k substeps must deliver the impulse of k
-    substeps in one: its shares use `alpha_bend / (k h^2)` (in the soft limit the
-    correction is then k times that of one substep, and so is the velocity change
-    `correction / h`). With `alpha_bend / (k h)^2`, the impulse would be k times too large
-    and pump energy into the cloth.
-    """
+    """Precompute the constraint sweep of `topology` for substeps of `substep` [s]
+    (computed once per simulator rather than once per step)."""
     if LANES * topology.num_particles > np.iinfo(np.uint32).max:
         raise ValueError(f"at most {np.iinfo(np.uint32).max // LANES} particles")
-    interval = soft_bending_interval(
-        topology, substep, bending_compliance, substeps, max_bending_interval
-    )
     inverse_mass = topology.inverse_mass
-    bending = _correction_weights(
-        inverse_mass,
-        topology.bending_i,
-        topology.bending_j,
-        bending_compliance / (interval * substep**2),
-    )
     stretch = _correction_weights(
-        inverse_mass, topology.stretch_i, topology.stretch_j, stretch_compliance / substep**2
+        inverse_mass,
+        topology.stretch_i,
+        topology.stretch_j,
+        topology.stretch_compliance / substep**2,
+    )
+    weights = topology.bending_weights
+    w = inverse_mass[topology.bending_index]
+    denominator = np.sum(w * weights**2, axis=1) + topology.bending_compliance / substep**2
+    steps = np.divide(
+        w * weights,
+        denominator[:, None],
+        out=np.zeros_like(weights),
+        where=denominator[:, None] > 0.0,
     )
     sweep = ConstraintSweep(
-        offset_i=LANES * np.concatenate([topology.bending_i, topology.stretch_i]).astype(np.uint32),
-        offset_j=LANES * np.concatenate([topology.bending_j, topology.stretch_j]).astype(np.uint32),
-        rest=np.concatenate([topology.bending_rest, topology.stretch_rest]),
-        share_i=np.concatenate([bending[0], stretch[0]]),
-        share_j=np.concatenate([bending[1], stretch[1]]),
-        num_bending=int(topology.bending_i.shape[0]),
-        bending_interval=int(interval),
+        offset_i=LANES * topology.stretch_i.astype(np.uint32),
+        offset_j=LANES * topology.stretch_j.astype(np.uint32),
+        rest=topology.stretch_rest,
+        share_i=stretch[0],
+        share_j=stretch[1],
+        hinge_offsets=LANES * topology.bending_index.astype(np.uint32),
+        hinge_weights=np.ascontiguousarray(weights),
+        hinge_steps=steps,
     )
-    return SubstepConstraints(
-        sweep=sweep,
-        substep=float(substep),
-        substeps=int(substeps),
-        stretch_compliance=float(stretch_compliance),
-        bending_compliance=float(bending_compliance),
-        max_bending_interval=int(max_bending_interval),
-    )
+    return SubstepConstraints(sweep=sweep, substep=float(substep), substeps=int(substeps))
 
 
 @njit(cache=True)
 def _correction_weights(inverse_mass, con_i, con_j, alpha_tilde):
-    """Shares `w_i / (w_i + w_j + alpha / h^2)` of the XPBD correction each end of every
-    distance constraint takes (0 where both ends are pinned and rigid)."""
+    """Shares `w_i / (w_i + w_j + alpha_tilde)` (and j's) of the XPBD correction each end of
+    every constraint takes, `alpha_tilde` (M,) [1/kg] per constraint (0 where both ends are
+    pinned and rigid)."""
     share_i = np.empty(con_i.shape[0])
     share_j = np.empty(con_i.shape[0])
     for c in range(con_i.shape[0]):
         wi = inverse_mass[con_i[c]]
         wj = inverse_mass[con_j[c]]
-        denominator = wi + wj + alpha_tilde
+        denominator = wi + wj + alpha_tilde[c]
         share_i[c] = wi / denominator if denominator > 0.0 else 0.0
         share_j[c] = wj / denominator if denominator > 0.0 else 0.0
     return share_i, share_j

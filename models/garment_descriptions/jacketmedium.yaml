@@ -24,3 +24,5 @@ loops:
 pinned: [shoulders, shoulders_left]
 # In through the front, into and out of the right sleeve (the generated jacket's route).
 route: [0, right_armhole, 1]
+material:
+  fabric: woven_shell  # a jacket's polyester shell (models/fabrics.py)

@@ -16,3 +16,5 @@ pin_sets:
 # Loops: 0 leg opening at -x (the wearer's right), 1 waistband, 2 leg opening at +x.
 pinned: [waistband_front, waistband_back, waistband_left, waistband_right]
 route: [1, 0]
+material:
+  fabric: woven_cotton  # cotton-polyester trousers (models/fabrics.py)

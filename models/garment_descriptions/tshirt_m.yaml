@@ -22,4 +22,5 @@ pinned: [minus_x_shoulder]
 # the arm starts inside the body, above the hem, so the route starts at the sleeve's root.
 route: [right_armhole, 2]
 material:
+  fabric: knit_jersey  # a T-shirt knit (models/fabrics.py)
   friction: 0.2  # Table I of the paper

@@ -128,7 +128,7 @@ class GarmentDescription:
     loops: dict[str, LoopSelection] = field(default_factory=dict)
     pinned: list[int | str] = field(default_factory=list)
     route: list[int | str] = field(default_factory=list)
-    material: dict[str, float | int | bool] = field(default_factory=dict)
+    material: dict[str, float | int | bool | str] = field(default_factory=dict)
 
 
 def _select_vertices(name: str, selection: VertexSelection, vertices: np.ndarray) -> np.ndarray:

@@ -49,7 +49,7 @@ class Garment:
     pin_sets: dict[str, np.ndarray] = field(default_factory=dict)
     route: list[str] = field(default_factory=list)
     pinned: list[str] = field(default_factory=list)
-    material: dict[str, float | int | bool] = field(default_factory=dict)
+    material: dict[str, float | int | bool | str] = field(default_factory=dict)
 
     def __post_init__(self):
         self.vertices = np.asarray(self.vertices, dtype=np.float64)

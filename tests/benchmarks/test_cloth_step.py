@@ -2,9 +2,11 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from benchmarks import cloth_step
+from systems.cloth_topology import triangle_areas
 
 
 def test_cloth_step_prints_one_json_line_per_garment(capsys):
@@ -13,7 +15,7 @@ def test_cloth_step_prints_one_json_line_per_garment(capsys):
     assert len(lines) == 1
     dut = json.loads(lines[0])
     assert dut["garment"] == "shorts" and dut["status"] == "ok" and dut["repeats"] == 2
-    assert dut["bending_interval"] == 1 and dut["substeps"] == 10
+    assert dut["fabric"] == "woven_cotton" and dut["substeps"] == 10
     for backend in ("numba", "numpy"):
         assert dut[f"{backend}_real_time_factor"] >= dut[f"{backend}_median_real_time_factor"] > 0
     ratio = dut["numba_real_time_factor"] / dut["numpy_real_time_factor"]
@@ -25,3 +27,22 @@ def test_cloth_step_rejects_unknown_garments(capsys):
         cloth_step.main(["--garments", "ballgown"])
     assert exit_.value.code == 2
     assert "unknown garments" in capsys.readouterr().err
+
+
+def test_a_halved_garment_has_four_times_the_triangles_and_the_same_loops():
+    dut = cloth_step.load_garment("tshirt")
+    halved = cloth_step.subdivided(dut)
+    assert halved.faces.shape[0] == 4 * dut.faces.shape[0]
+    assert set(halved.loops) == set(dut.loops)
+    for name, ring in dut.loops.items():
+        assert len(halved.loops[name]) == 2 * len(ring)
+        np.testing.assert_allclose(
+            halved.vertices[halved.loops[name]].mean(axis=0),
+            dut.vertices[ring].mean(axis=0),
+            atol=1e-3,
+        )
+    assert len(halved.pinned) > len(dut.pinned)
+    np.testing.assert_allclose(
+        triangle_areas(halved.vertices, halved.faces).sum(),
+        triangle_areas(dut.vertices, dut.faces).sum(),
+    )

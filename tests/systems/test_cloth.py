@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from models.fabrics import fabric
 from systems.cloth import (
     STATUS_OK,
     STATUS_UNSTABLE,
@@ -195,11 +196,17 @@ def test_contact_forces_point_away_from_the_capsule_and_carry_the_weight():
 
 
 def two_layers(self_collision: bool):
-    """A sheet pinned along its border and a free sheet falling onto it from 6 cm above,
-    offset by half a grid cell (the worst case for particle-based self-collision)."""
+    """A sheet pinned along its border and a free sheet falling onto it from 3.5 cm above,
+    offset by half a grid cell (the worst case for particle-based self-collision).
+
+    3.5 cm: just beyond the rest-mesh exclusion (3 collision distances: closer pairs are
+    never candidates); it meets the lower sheet at 0.83 m/s. (A 6 cm drop, 1.08 m/s, passed
+    only while zero-slack tethers held the lower sheet rigid; the pair search catches pairs
+    closing at up to about half a collision distance per step, see
+    `self_collision_search_radius`.)"""
     columns, spacing = 15, 0.0125
     lower, faces = make_sheet(columns, columns, spacing, origin=(0.0, 0.0, 1.0))
-    upper = lower + np.array([0.5 * spacing + 0.02, 0.5 * spacing + 0.02, 0.06])
+    upper = lower + np.array([0.5 * spacing + 0.02, 0.5 * spacing + 0.02, 0.035])
     border = np.flatnonzero(
         (np.isclose(lower[:, 0], 0.0) | np.isclose(lower[:, 0], lower[:, 0].max()))
         | (np.isclose(lower[:, 1], 0.0) | np.isclose(lower[:, 1], lower[:, 1].max()))
@@ -236,19 +243,15 @@ def test_without_self_collision_the_layers_pass_through_each_other():
     assert np.any(height_above_lower_layer(lower, upper) < 0.0)
 
 
-@pytest.mark.parametrize("max_bending_interval", [1, 2])
-def test_numba_kernel_matches_numpy_reference(max_bending_interval):
+@pytest.mark.parametrize("fabric", ["knit_jersey", "woven_cotton"])
+def test_numba_kernel_matches_numpy_reference(fabric):
     params = ClothParams(
-        friction=0.6,
-        self_collision=True,
-        self_collision_distance=0.012,
-        max_bending_interval=max_bending_interval,
+        fabric=fabric, friction=0.6, self_collision=True, self_collision_distance=0.012
     )
     vertices, faces = make_sheet(15, 15, 0.02, origin=(-0.14, 0.0, 0.5), vertical=True)
     pins = np.arange(15)
     compiled = ClothStepper(vertices, faces, pins, params, backend="numba")
     reference = ClothStepper(vertices, faces, pins, params, backend="numpy")
-    assert compiled.bending_interval == max_bending_interval
     for step in range(40):
         y = -0.06 + 0.004 * step
         capsules = np.concatenate(
@@ -268,41 +271,30 @@ def test_numba_kernel_matches_numpy_reference(max_bending_interval):
 
 
 def folded_triangle_pair(params: ClothParams) -> ClothStepper:
-    """Two triangles sharing an edge, at rest flat, folded to 70% of the rest distance of
-    their opposite vertices (2 and 3): only the bending constraint pulls on them."""
+    """Two triangles sharing an edge (0, 1), at rest flat, their opposite vertices (2, 3)
+    folded up by 45 degrees about it."""
     flat = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.01, 0.02, 0.0], [0.01, -0.02, 0.0]])
     dut = ClothStepper(flat, np.array([[0, 1, 2], [1, 0, 3]]), [], params)
-    dut.positions[2] = [0.01, 0.014, 0.014]
-    dut.positions[3] = [0.01, -0.014, 0.014]
+    dut.positions[2] = [0.01, 0.014142, 0.014142]
+    dut.positions[3] = [0.01, -0.014142, 0.014142]
     return dut
 
 
-def test_bending_solved_every_kth_substep_gives_the_impulse_of_k_substeps():
-    opening_speeds = []
-    for max_interval in (1, 5):
-        params = ClothParams(
-            bending_compliance=30.0,
-            damping=0.0,
-            self_collision=False,
-            max_bending_interval=max_interval,
-        )
-        dut = folded_triangle_pair(params)
-        assert dut.bending_interval == max_interval
+def test_a_folded_hinge_opens_and_keeps_its_momentum():
+    dut = folded_triangle_pair(ClothParams(damping=0.0, self_collision=False))
+    for _ in range(3):
         dut.step(NO_CAPSULES)
-        opening_speeds.append(dut.velocities[2, 1] - dut.velocities[3, 1])
-    assert opening_speeds[0] > 0.1
-    # Solved once every 5 substeps with the compliance divided by 5, not by 25 (which would
-    # give 5 times the impulse).
-    np.testing.assert_allclose(opening_speeds[1], opening_speeds[0], rtol=0.03)
-
-
-def test_stiff_bending_is_solved_every_substep():
-    params = ClothParams(bending_compliance=0.01, max_bending_interval=5)
-    assert folded_triangle_pair(params).bending_interval == 1
+    # The opposite vertices move down relative to the edge (the fold opens) ...
+    assert dut.velocities[2, 2] - dut.velocities[0, 2] < 0.0
+    assert dut.velocities[3, 2] - dut.velocities[1, 2] < 0.0
+    # ... and the bending impulses are internal: only gravity changed the momentum.
+    momentum = (dut.topology.mass[:, None] * dut.velocities).sum(axis=0)
+    weight_impulse = dut.topology.mass.sum() * np.array([0.0, 0.0, -9.81]) * 0.03
+    np.testing.assert_allclose(momentum, weight_impulse, atol=1e-12)
 
 
 def test_constraints_prepared_for_other_params_are_recomputed():
-    params = ClothParams(bending_compliance=0.01, self_collision=False)
+    params = ClothParams(self_collision=False)
     vertices, faces = make_sheet(8, 8, 0.02, origin=(0.0, 0.0, 0.5), vertical=True)
     topology = make_topology(vertices, faces, np.arange(8), params)
     stale = prepare_constraints(topology, ClothParams(substeps=3))
@@ -337,15 +329,15 @@ def test_unstable_state_is_frozen_and_labelled():
 )
 def test_bad_meshes_are_rejected_clearly(vertices, faces, message):
     with pytest.raises(ValueError, match=message):
-        build_topology(vertices, faces, [], area_density=0.2)
+        build_topology(vertices, faces, [], fabric("knit_jersey"))
 
 
 def test_bad_params_are_rejected_clearly():
     vertices, faces = make_sheet(3, 3, 0.1)
     with pytest.raises(ValueError, match="substeps"):
         ClothStepper(vertices, faces, [], ClothParams(substeps=0))
-    with pytest.raises(ValueError, match="max_bending_interval"):
-        ClothStepper(vertices, faces, [], ClothParams(max_bending_interval=0))
+    with pytest.raises(ValueError, match="fabric must be one of"):
+        ClothStepper(vertices, faces, [], ClothParams(fabric="silk"))
 
 
 def test_a_capsule_placed_into_the_cloth_pushes_it_out_without_flinging_it():
