@@ -14,7 +14,8 @@ rotation; the tube task's random orientation is left out, so the garment hangs i
 canonical orientation), pinned at the scenario's pins, with the route loops of the
 scenario, the trial's cloth parameters (the garment's material applied, as in a trial),
 the scenario's limit strain (`strain_limit`; by default its fabric's), and a probe of the
-radius of the limb's leading sensor (the end effector's capsule, e.g. the 3 cm hand of the arm).
+radius of the limb's leading sensor (the end effector's capsule, e.g. the 3 cm hand of the
+arm).
 
 The scenario's `f_max` field: 0 (the default) means "the garment's own F_max from the
 probe test"; a positive number is an explicit override, used as it is and recorded as

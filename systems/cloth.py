@@ -57,13 +57,15 @@ class ClothParams:
             are at least three times that far apart in the rest mesh.
         max_speed: [m/s] a particle faster than this marks the cloth unstable.
 
+    Substeps: 40, by the convergence rule of `benchmarks/force_convergence.py` (the
+    measurements and how the rule was applied are in results/force_convergence/README.md).
     Damping 1/s settles a hanging garment's swing within about 2 s (the scenarios'
     settling phase); it has no published source (a fabric's internal and air damping
     depend on the motion) and is the simplest value that does that.
     """
 
     time_step: float = 0.01
-    substeps: int = 10
+    substeps: int = 40
     fabric: str = "knit_jersey"
     damping: float = 1.0
     friction: float = 0.2

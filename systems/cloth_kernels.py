@@ -387,12 +387,17 @@ def _solve_tethers(x, particle, anchor, length):
 
 
 @njit(cache=True)
-def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
+def _separate_pairs(x, x0, inverse_mass, pairs, distance, shift, shift0, count):
     """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle.
 
-    `x` is the padded flat positions (LANES N,) [m]; `shift` (LANES N,) and `count` (N,)
-    are zero on entry and left zero on return (only the pairs' particles are touched, so
-    the pass costs nothing for the rest of the cloth)."""
+    `x` and `x0` are the padded flat positions (LANES N,) [m] now and at the substep's
+    start. The part of a pair's correction that removes overlap it already had at the
+    substep's start is applied to `x0` too, so that it adds no velocity (as for capsules):
+    a pair caught a step late is separated without being flung apart, and the velocity
+    change is that of the approach within the substep (an inelastic contact). `shift`,
+    `shift0` (LANES N,) and `count` (N,) are zero on entry and left zero on return (only
+    the pairs' particles are touched, so the pass costs nothing for the rest of the
+    cloth)."""
     one, two, lanes = np.uint64(1), np.uint64(2), np.uint64(LANES)
     for p in range(np.uint64(pairs.shape[0])):
         i = np.uint64(pairs[p, 0])
@@ -411,12 +416,23 @@ def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
             continue
         length = np.sqrt(length2)
         s = (distance - length) / ((wi + wj) * length)
+        bx = x0[i4] - x0[j4]
+        by = x0[i4 + one] - x0[j4 + one]
+        bz = x0[i4 + two] - x0[j4 + two]
+        overlap = distance - np.sqrt(bx * bx + by * by + bz * bz)
+        carried = min(max(overlap, 0.0), distance - length) / (distance - length)
         shift[i4] += wi * s * dx
         shift[i4 + one] += wi * s * dy
         shift[i4 + two] += wi * s * dz
         shift[j4] -= wj * s * dx
         shift[j4 + one] -= wj * s * dy
         shift[j4 + two] -= wj * s * dz
+        shift0[i4] += carried * wi * s * dx
+        shift0[i4 + one] += carried * wi * s * dy
+        shift0[i4 + two] += carried * wi * s * dz
+        shift0[j4] -= carried * wj * s * dx
+        shift0[j4 + one] -= carried * wj * s * dy
+        shift0[j4 + two] -= carried * wj * s * dz
         count[i] += 1
         count[j] += 1
     for p in range(np.uint64(pairs.shape[0])):
@@ -426,7 +442,9 @@ def _separate_pairs(x, inverse_mass, pairs, distance, shift, count):
                 for d in range(3):
                     k = lanes * i + np.uint64(d)
                     x[k] += shift[k] / count[i]
+                    x0[k] += shift0[k] / count[i]
                     shift[k] = 0.0
+                    shift0[k] = 0.0
                 count[i] = 0
 
 
@@ -720,6 +738,7 @@ def step_cloth(
     v = _padded_lanes(num)
     impulses = np.zeros(LANES * num)
     shift = np.zeros(LANES * num)
+    shift0 = np.zeros(LANES * num)
     for i in range(num):
         for d in range(3):
             x[LANES * i + d] = positions[i, d]
@@ -744,7 +763,9 @@ def step_cloth(
         _solve_distance_constraints(x, offset_i, offset_j, con_rest, share_i, share_j, 0)
         _solve_tethers(x, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
-            _separate_pairs(x, inverse_mass, pairs, self_collision_distance, shift, count)
+            _separate_pairs(
+                x, x0, inverse_mass, pairs, self_collision_distance, shift, shift0, count
+            )
         if capsules_start.shape[0] > 0:
             _collide_capsules(
                 x,

@@ -69,7 +69,7 @@ def _solve_tethers(positions, particle, anchor, length) -> None:
     positions[particle[taut]] += (length[taut] / distance[taut] - 1.0)[:, None] * delta[taut]
 
 
-def _separate_pairs(positions, inverse_mass, pairs, distance) -> None:
+def _separate_pairs(positions, substep_start, inverse_mass, pairs, distance) -> None:
     pi, pj = pairs[:, 0], pairs[:, 1]
     wi, wj = inverse_mass[pi], inverse_mass[pj]
     delta = positions[pi] - positions[pj]
@@ -80,14 +80,21 @@ def _separate_pairs(positions, inverse_mass, pairs, distance) -> None:
     pi, pj, wi, wj, delta = pi[close], pj[close], wi[close], wj[close], delta[close]
     length = np.sqrt(length2[close])
     s = (distance - length) / ((wi + wj) * length)
+    before = substep_start[pi] - substep_start[pj]
+    overlap = distance - np.sqrt(np.einsum("ij,ij->i", before, before))
+    carried = np.minimum(np.maximum(overlap, 0.0), distance - length) / (distance - length)
     num = positions.shape[0]
     shift = np.empty((num, 3))
+    shift_start = np.empty((num, 3))
     for d in range(3):
         shift[:, d] = np.bincount(pi, wi * s * delta[:, d], minlength=num)
         shift[:, d] -= np.bincount(pj, wj * s * delta[:, d], minlength=num)
+        shift_start[:, d] = np.bincount(pi, carried * wi * s * delta[:, d], minlength=num)
+        shift_start[:, d] -= np.bincount(pj, carried * wj * s * delta[:, d], minlength=num)
     count = np.bincount(pi, minlength=num) + np.bincount(pj, minlength=num)
     touched = count > 0
     positions[touched] += shift[touched] / count[touched, None]
+    substep_start[touched] += shift_start[touched] / count[touched, None]
 
 
 def _axis_normal(segment: np.ndarray) -> np.ndarray:
@@ -209,7 +216,7 @@ def step_cloth_reference(
         _solve_distance_constraints(positions, stretch)
         _solve_tethers(positions, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
-            _separate_pairs(positions, inverse_mass, pairs, self_collision_distance)
+            _separate_pairs(positions, substep_start, inverse_mass, pairs, self_collision_distance)
         if capsules_start.shape[0] > 0:
             _collide_capsules(
                 positions,

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from benchmarks import cloth_step
+from systems.cloth import ClothParams
 from systems.cloth_topology import triangle_areas
 
 
@@ -15,7 +16,7 @@ def test_cloth_step_prints_one_json_line_per_garment(capsys):
     assert len(lines) == 1
     dut = json.loads(lines[0])
     assert dut["garment"] == "shorts" and dut["status"] == "ok" and dut["repeats"] == 2
-    assert dut["fabric"] == "woven_cotton" and dut["substeps"] == 10
+    assert dut["fabric"] == "woven_cotton" and dut["substeps"] == ClothParams().substeps
     for backend in ("numba", "numpy"):
         assert dut[f"{backend}_real_time_factor"] >= dut[f"{backend}_median_real_time_factor"] > 0
     ratio = dut["numba_real_time_factor"] / dut["numpy_real_time_factor"]

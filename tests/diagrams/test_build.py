@@ -66,8 +66,9 @@ def test_record_without_meshcat_is_refused(capsys, tmp_path):
 def test_json_trial_runs_end_to_end_as_a_script(tmp_path):
     graph = tmp_path / "diagram.dot"
     command = [sys.executable, "diagrams/build.py", "--task", "tube", "--seed", "2"]
-    # An explicit F_max, so large that no force ends the trial early (and recorded as such).
-    text = SHORT + "\nf_max: 1000.0"
+    # An explicit F_max, so large that no force ends the trial early (and recorded as such),
+    # and a strain limit that the tube, still falling after 0.1 s of settling, cannot reach.
+    text = SHORT + "\nf_max: 1000.0\nstrain_limit: 1.0"
     command += ["--no-meshcat", "--json", "--scenario_text", text, "--graphviz", str(graph)]
     completed = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr

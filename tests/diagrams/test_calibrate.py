@@ -26,7 +26,12 @@ def write_tube_description(directory, name="my_tube", radius=0.1):
     lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in tube.faces]
     (directory / f"{name}.obj").write_text("\n".join(lines) + "\n")
     path = directory / f"{name}.yaml"
-    path.write_text(f"mesh: {name}.obj\nname: {name}\npinned: [0]\nroute: [0, 1]\n")
+    # It names its fabric, as every description does: a woven one (as a knit, this short
+    # coarse tube hung so that the probe found no site: loops too narrow, no body point).
+    path.write_text(
+        f"mesh: {name}.obj\nname: {name}\npinned: [0]\nroute: [0, 1]\n"
+        "material: {fabric: woven_cotton}\n"
+    )
     return path
 
 
