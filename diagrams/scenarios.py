@@ -19,6 +19,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from models.fabrics import FABRICS
 from models.garments import GENERATORS
 from models.manipulators import MANIPULATOR_NAMES, manipulator_path
 from models.policy import CONTROLLER_POLICIES, SHIPPED_SEEDS, policy_directory
@@ -325,8 +326,8 @@ class ZeroOr:
         return None if value == 0 and not isinstance(value, bool) else self.rule.problem(value)
 
 
-# A cloth step costs `substeps` constraint sweeps: 200 (20 times the tasks' 10; the stiffest
-# task, the tube, takes 20) makes a T-shirt trial last tens of minutes on one core.
+# A cloth step costs `substeps` constraint sweeps: 200 (5 times the tasks' 40) makes a
+# T-shirt trial last tens of minutes on one core.
 MAX_SUBSTEPS = 200
 # Generated garments, edges per metre: at 10 the tube is 8 edges around (its generator's
 # floor); at 200 (5 mm edges, the cloth's `thickness`) a T-shirt has 16 times the vertices
@@ -343,7 +344,7 @@ RULES = {
     "policy_seed": NON_NEGATIVE,  # a shipped policy of that seed is checked for too
     "f_max": ZeroOr(POSITIVE),
     "f_max_scale": POSITIVE,
-    "strain_limit": POSITIVE,
+    "strain_limit": ZeroOr(POSITIVE),
     "overforce_ends_trial": Anything(),
     "sensor.time_constant": NON_NEGATIVE,
     "sensor.noise": NON_NEGATIVE,
@@ -367,15 +368,12 @@ RULES = {
     "garment.pinned": Anything(),
     "cloth.time_step": POSITIVE,
     "cloth.substeps": Number(1, MAX_SUBSTEPS),
-    "cloth.stretch_compliance": NON_NEGATIVE,
-    "cloth.bending_compliance": NON_NEGATIVE,
-    "cloth.max_bending_interval": Number(1, MAX_SUBSTEPS),
+    "cloth.fabric": Choice(tuple(FABRICS)),
     "cloth.damping": NON_NEGATIVE,
     "cloth.friction": NON_NEGATIVE,
     "cloth.thickness": NON_NEGATIVE,
     "cloth.self_collision": Anything(),
     "cloth.self_collision_distance": POSITIVE,
-    "cloth.area_density": POSITIVE,
     "cloth.max_speed": POSITIVE,
     "control.time_step": POSITIVE,
     "control.lookahead": NON_NEGATIVE,

@@ -188,7 +188,8 @@ def test_every_field_of_the_schema_has_a_rule():
     "text, words",
     [
         ("{f_max: .nan}", ["f_max", "nan", "not finite", "(0, inf)"]),
-        ("{strain_limit: 0}", ["strain_limit", "0.0", "out of range"]),
+        ("{strain_limit: -0.5}", ["strain_limit", "-0.5", "out of range"]),
+        ("{cloth: {fabric: silk}}", ["cloth.fabric", "'silk'", "knit_jersey"]),
         ("{control: {leading_weight: 0}}", ["control.leading_weight", "out of range"]),
         ("{timing: {control: -1}}", ["timing.control", "-1.0", "(0, inf)"]),
         ("{cloth: {friction: .inf}}", ["cloth.friction", "inf", "not finite"]),
