@@ -11,7 +11,7 @@ Reported, each problem as a warning or an error:
 - edge lengths: min, median, max. An edge shorter than `thickness / strain_limit` [m] tears
   when a contact correction of one cloth thickness moves one of its ends and not the other
   (strain = thickness / length), so such edges make strain tears almost unavoidable
-  (warning; 10 mm with the default 5 mm thickness and strain limit 0.5).
+  (warning; 30 mm with the default 5 mm thickness and the fabrics' limit strain 1/6).
 - strain after settling (before the limb moves) and at the start of control: the largest
   edge strain and where. At or above the strain limit the trial tears at its first control
   step (error); above half of it, less than half the margin is left before any contact
@@ -164,13 +164,14 @@ def check_garment(
     scenario = _scenario_with_garment(spec, task, seed, scenario_text)
     diagram, handles = MakeDressingDiagram(scenario)
     garment, params = handles.garment, handles.cloth_params
+    strain_limit = scenario.strain_limit or params.material.limit_strain
     report = GarmentCheck(
         garment=garment.name,
         task=task,
         vertices=garment.num_vertices,
         faces=len(garment.faces),
         route=list(garment.route),
-        strain_limit=scenario.strain_limit,
+        strain_limit=strain_limit,
         cloth_from_garment=dict(garment.material),
     )
 
@@ -202,7 +203,7 @@ def check_garment(
         "median": float(np.median(lengths)),
         "max": float(lengths.max()),
     }
-    report.short_edge_threshold = params.thickness / scenario.strain_limit
+    report.short_edge_threshold = params.thickness / strain_limit
     short = lengths < report.short_edge_threshold
     report.short_edges = int(short.sum())
     if report.short_edges:
@@ -218,7 +219,7 @@ def check_garment(
     if scenario.garment.description and not garment.material:
         report.warn(
             f"the garment description sets no cloth settings, so the {task} task's apply "
-            f"(bending_compliance {params.bending_compliance:g} m/N, friction "
+            f"(fabric {params.fabric}, friction "
             f"{params.friction:g}, substeps {params.substeps}); set `material:` in the "
             "description"
         )
@@ -245,7 +246,7 @@ def check_garment(
     positions = diagram.GetOutputPort("vertex_positions").Eval(context).reshape(-1, 3)
     if diagram.GetOutputPort("cloth_status").Eval(context)[0] != 0:
         report.error("the cloth went unstable while settling (non-finite or too fast)")
-    limit = scenario.strain_limit
+    limit = strain_limit
     for when, strain, place in (
         ("after settling", report.settled_strain, settled_place),
         ("at the start pose", report.start_strain, start_place),

@@ -25,7 +25,10 @@ def test_the_tasks_own_shorts_pass_with_their_numbers(tmp_path):
     assert dut.pins == {name: 5 for name in garment.pinned}
     assert dut.loops["waistband"] == garment.loops["waistband"].tolist()
     assert 0 < dut.edge_lengths["min"] <= dut.edge_lengths["median"] <= dut.edge_lengths["max"]
-    assert dut.short_edges == 0
+    # thickness / limit strain: 30 mm with the fabrics' 1/6, so this rule (whose premise, a
+    # contact correcting one end by a whole thickness, is the inextensible cloth's) counts
+    # most of the shorts' 2 cm edges; it is reported, as a warning.
+    assert dut.short_edge_threshold == pytest.approx(0.005 / dut.strain_limit)
     # Hanging from four arcs the shorts barely stretch; the leg reaches both route loops.
     assert 0 <= dut.settled_strain < 0.25 * dut.strain_limit
     assert set(dut.reach) == {"waistband", "right_leg_opening"}
