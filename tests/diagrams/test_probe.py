@@ -157,20 +157,20 @@ def test_bad_probe_arguments_are_rejected():
 
 def centre_f_max(columns: int, spacing: float) -> float:
     """F_max [N] of a 3 cm probe pressed into the centre of a clamped patch (a ball-burst
-    test), limit strain 0.5."""
+    test) of the default fabric at its limit strain."""
     vertices, faces, border = clamped_patch(columns, spacing)
-    stepper = ClothStepper(vertices, faces, border, ClothParams(self_collision=False))
+    params = ClothParams(self_collision=False)
+    stepper = ClothStepper(vertices, faces, border, params)
     settle(stepper, 0.5, np.array([50.0, 50.0, 50.0]))
     settled = (stepper.positions.copy(), stepper.velocities.copy())
     centre = int(np.argmin(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))
     site = ProbeSite("body:0", centre, (0.0, 0.0, -1.0))
-    return probe_site(stepper, settled, faces, site, 0.03, 0.5).f_max
+    return probe_site(stepper, settled, faces, site, 0.03, params.material.limit_strain).f_max
 
 
 @pytest.mark.xfail(
-    reason="the cloth's force at the limit strain still depends on the mesh at the "
-    "default solver settings (issue 10, cloth half: SI fabrics and the substeps that "
-    "the convergence benchmark chooses)",
+    reason="the cloth's probe force still depends on the mesh at the chosen 40 substeps: "
+    "the knit patch reads 0.45 N at 3 cm and 2.26 N at 1.5 cm (b972975)",
     strict=False,
 )
 def test_same_fabric_gives_the_same_f_max_at_two_resolutions():
