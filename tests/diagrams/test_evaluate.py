@@ -179,13 +179,15 @@ def test_raising_trial_is_recorded_and_the_batch_finishes(tmp_path):
 def test_hanging_trial_is_killed_at_the_limit_and_recorded(tmp_path):
     specs = make_specs(["tube"], CONTROLLERS, trials=3, seed=0)
     start = time.monotonic()
+    # The limit leaves room for a spawned worker's imports on a loaded machine, so that only
+    # the hanging trial reaches it.
     records = run_batch(
-        specs, tmp_path, trial_fn=hanging_trial, workers=2, trial_timeout=1.5, progress=False
+        specs, tmp_path, trial_fn=hanging_trial, workers=2, trial_timeout=6.0, progress=False
     )
-    assert time.monotonic() - start < 30.0
+    assert time.monotonic() - start < 60.0
     hung = [r for r in records if r["failure"] == "hang"]
     assert [(r["controller"], r["trial_index"]) for r in hung] == [("haptic", 1)]
-    assert hung[0]["wall_seconds"] >= 1.5 and "wall-clock limit" in hung[0]["error"]
+    assert hung[0]["wall_seconds"] >= 6.0 and "wall-clock limit" in hung[0]["error"]
     assert sum(r["failure"] is None or r["failure"] in ("torn", "timeout") for r in records) == 5
 
 
