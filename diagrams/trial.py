@@ -148,11 +148,14 @@ def run_trial(
         if profiler is not None:
             profiler.disable()
     simulation_seconds = time.perf_counter() - simulation_start
+    outcome = handles.monitor.outcome(handles.monitor.GetMyContextFromRoot(context))
     if recording:
         handles.cloth_visualizer.stop_recording()
+        detail = outcome.failure_detail
+        if not message and detail is not None and detail.position is not None:
+            handles.cloth_visualizer.mark_failure(detail.position, detail.time)
         write_recording(meshcat, Path(record_path))
 
-    outcome = handles.monitor.outcome(handles.monitor.GetMyContextFromRoot(context))
     failure = "error" if message else (outcome.failure if outcome.decided else "timeout")
     success = outcome.success and not message
     detail = None

@@ -100,6 +100,7 @@ class ClothVisualizerParams:
     guide) meshes kept while recording, rounded up to a multiple of publish_period; each
     adds one mesh to the HTML (12 bytes per vertex + 12 per face, then gzip and base64).
     prefix: Meshcat path of everything drawn here (relative paths live under /drake).
+    failure_radius [m] and failure_rgba: the sphere that `mark_failure` puts where a trial failed.
     Colours are [r, g, b, a] in [0, 1], the cloth translucent so that the limb inside it
     shows; a sensor's colour runs green -> yellow -> red over |normalized force| in [0, 1]
     (clamped), quantized to `force_levels` levels. Loads with
@@ -116,6 +117,8 @@ class ClothVisualizerParams:
     target_rgba: list[float] = dataclasses.field(default_factory=lambda: [0.1, 0.1, 0.1, 1.0])
     guide_rgba: list[float] = dataclasses.field(default_factory=lambda: [0.55, 0.15, 0.75, 1.0])
     guide_line_width: float = 3.0
+    failure_radius: float = 0.04
+    failure_rgba: list[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.0, 0.8])
 
 
 # Sensor colours at |normalized force| 0, 0.5 and 1.
@@ -200,9 +203,12 @@ class ClothVisualizer(LeafSystem):
             raise ValueError("need num_sensors >= 1 and num_guide_points >= 2")
         if not (params.publish_period > 0 and params.recording_frame_period > 0):
             raise ValueError("publish_period and recording_frame_period must be positive")
-        if params.force_levels < 2 or params.sensor_radius <= 0 or params.target_radius <= 0:
-            raise ValueError("need force_levels >= 2 and positive sensor and target radii")
-        for name in ("cloth_rgba", "target_rgba", "guide_rgba"):
+        if (
+            params.force_levels < 2
+            or min(params.sensor_radius, params.target_radius, params.failure_radius) <= 0
+        ):
+            raise ValueError("need force_levels >= 2 and positive sensor, target, failure radii")
+        for name in ("cloth_rgba", "target_rgba", "guide_rgba", "failure_rgba"):
             if len(getattr(params, name)) != 4:
                 raise ValueError(f"{name} must be [r, g, b, a]")
 
@@ -272,6 +278,21 @@ class ClothVisualizer(LeafSystem):
     def stop_recording(self) -> None:
         """Go back to drawing one live cloth mesh; recorded frames stay in the scene."""
         self._recording = False
+
+    def mark_failure(self, position, time: float) -> None:
+        """Draw a sphere at `position` (3,) [m, world], where the trial failed, at
+        `path("failure")`: in a recording, hidden from the first recorded frame and shown from
+        `time` [s] on; live, shown at once. Call it before the recording is written."""
+        position = np.asarray(position, dtype=float).reshape(3)
+        if not np.all(np.isfinite(position)):
+            raise ValueError(f"failure position must be finite, got {position}")
+        path = self.path("failure")
+        params = self._params
+        self._meshcat.SetObject(path, Sphere(params.failure_radius), Rgba(*params.failure_rgba))
+        self._meshcat.SetTransform(path, RigidTransform(position))
+        if self._first_recorded_time is not None:
+            self._meshcat.SetProperty(path, "visible", False, self._first_recorded_time)
+            self._meshcat.SetProperty(path, "visible", True, max(time, self._first_recorded_time))
 
     def num_recorded_frames(self) -> int:
         """How many cloth meshes `<prefix>/cloth/frames/<k>` have been recorded."""

@@ -210,3 +210,28 @@ def test_without_a_velocity_input_the_diagram_has_no_input_ports():
 def test_an_unknown_velocity_input_is_a_clear_error():
     with pytest.raises(ValueError, match="velocity_input.*'leading'"):
         MakeDressingDiagram(load_scenario("tube"), velocity_input="hand")
+
+
+def test_a_recorded_failure_is_marked_where_and_when_it_happened(tmp_path, monkeypatch):
+    """An overforce trial (F_max far below any contact force) asks the replay for a failure
+    sphere at the failing sensor's position from the failure time on, before it is saved."""
+    from pydrake.geometry import Meshcat
+
+    from systems.cloth_visualizer import ClothVisualizer
+
+    marks = []
+    mark_failure = ClothVisualizer.mark_failure
+
+    def spy(self, position, time):
+        marks.append((list(position), time, (tmp_path / "replay.html").exists()))
+        mark_failure(self, position, time)
+
+    monkeypatch.setattr(ClothVisualizer, "mark_failure", spy)
+    meshcat = Meshcat()
+    scenario = load_scenario("tube", scenario_text=SHORT + "\nf_max: 1.0e-6")
+    result = run_trial(scenario, meshcat, tmp_path / "replay.html")
+    assert result.failure == "overforce"
+    detail = result.failure_detail
+    assert marks == [(detail["position"], detail["time"], False)]
+    assert meshcat.HasPath("/drake/clothnav/failure")
+    assert (tmp_path / "replay.html").stat().st_size > 0

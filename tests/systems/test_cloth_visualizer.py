@@ -277,3 +277,17 @@ def test_framing_camera_sees_every_point_from_its_direction():
     assert angles.max() < MESHCAT_FIELD_OF_VIEW_DEG / 2
     # Close enough that the points fill most of the view, not a corner of it.
     assert angles.max() > 0.5 * MESHCAT_FIELD_OF_VIEW_DEG / 2
+
+
+def test_the_failure_marker_shows_from_the_failure_time_on():
+    fake = KeyframeMeshcat()
+    vertices, faces = sheet()
+    dut = ClothVisualizer(fake, faces, NUM_SENSORS, num_guide_points=NUM_GUIDE_POINTS)
+    dut.start_recording()
+    publish_at(dut, vertices, np.arange(31) / 30.0)
+    dut.mark_failure([0.2, 0.3, 1.1], 0.5)
+    assert "clothnav/failure" in fake.objects
+    for time, shown in [(0.0, False), (0.45, False), (0.5, True), (1.0, True)]:
+        assert fake.visible("clothnav/failure", time) is shown, time
+    with pytest.raises(ValueError, match="finite"):
+        dut.mark_failure([np.nan, 0.0, 0.0], 0.5)
