@@ -33,6 +33,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-meshcat", action="store_true", help="no visualization, no replay")
     parser.add_argument("--record", type=Path, default=None, metavar="PATH", help="HTML replay")
     parser.add_argument(
+        "--colour-by",
+        choices=("uniform", "strain"),
+        default="uniform",
+        help="the cloth's colour: uniform, or each vertex by its strain up to the limit strain",
+    )
+    parser.add_argument(
         "--graphviz", type=Path, default=None, metavar="PATH", help="write the Diagram's dot"
     )
     parser.add_argument("--json", action="store_true", help="print the result as one JSON line")
@@ -85,7 +91,14 @@ def _run(args, scenario) -> int:
             "out", f"{scenario.task}_{scenario.controller}_{scenario.seed}.html"
         )
 
-    result = run_trial(scenario, meshcat=meshcat, record_path=record_path)
+    from systems.cloth_visualizer import ClothVisualizerParams
+
+    result = run_trial(
+        scenario,
+        meshcat=meshcat,
+        record_path=record_path,
+        visualizer_params=ClothVisualizerParams(cloth_colour=args.colour_by),
+    )
     if args.json:
         print(json.dumps(result.to_dict()))
     else:

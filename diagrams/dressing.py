@@ -41,7 +41,7 @@ from diagrams.scenarios import GarmentConfig, LimbConfig, Scenario, ScenarioErro
 from models.garments import GENERATORS, Garment, GarmentError, load_garment_description
 from models.policy import SpherePolicy, policy_directory
 from systems.cloth import ClothParams, ClothSimulator
-from systems.cloth_visualizer import ClothVisualizer, framing_camera
+from systems.cloth_visualizer import ClothVisualizer, ClothVisualizerParams, framing_camera
 from systems.force_binner import ContactForceBinner, HapticSensorModel
 from systems.guide_path import GuidePath
 from systems.haptic_ik import HapticIK
@@ -448,11 +448,13 @@ def _add_limb_drawing(builder: DiagramBuilder, limb: _Limb) -> None:
 def _add_visualization(
     builder: DiagramBuilder,
     meshcat,
+    scenario: Scenario,
     garment: Garment,
     cloth: ClothSimulator,
     limb: _Limb,
     haptic_forces: OutputPort,
     guide: GuidePath,
+    visualizer_params: ClothVisualizerParams | None,
 ) -> tuple[MeshcatVisualizer, ClothVisualizer]:
     """The translucent limb and the cloth, sensors, forces and guide path in `meshcat`."""
     # A translucent limb shows the haptic sensors along its medial axis.
@@ -480,7 +482,15 @@ def _add_visualization(
     cloth_visualizer = builder.AddNamedSystem(
         "cloth_visualizer",
         ClothVisualizer(
-            meshcat, garment.faces, len(limb.sensors), num_vertices=garment.num_vertices
+            meshcat,
+            garment.faces,
+            len(limb.sensors),
+            visualizer_params,
+            num_vertices=garment.num_vertices,
+            # Coloured by strain up to the limit at which the monitor calls the cloth torn.
+            edges=np.column_stack([cloth.topology.stretch_i, cloth.topology.stretch_j]),
+            rest_lengths=cloth.topology.stretch_rest,
+            limit_strain=scenario.strain_limit or cloth.topology.limit_strain,
         ),
     )
     connect = builder.Connect
@@ -500,10 +510,15 @@ def _add_visualization(
 
 
 def MakeDressingDiagram(
-    scenario: Scenario, meshcat=None, *, velocity_input: str | None = None
+    scenario: Scenario,
+    meshcat=None,
+    *,
+    velocity_input: str | None = None,
+    visualizer_params: ClothVisualizerParams | None = None,
 ) -> tuple[Diagram, DressingHandles]:
     """Build the dressing Diagram of `scenario`; draw the limb and cloth into `meshcat`
-    when one is given (nothing is drawn otherwise). `velocity_input` (None, `"leading"` or
+    when one is given (nothing is drawn otherwise), with `visualizer_params` (e.g. the
+    cloth coloured by strain). `velocity_input` (None, `"leading"` or
     `"sensors"`, see `VELOCITY_INPUTS`) exports an input port for external velocities.
     Raises ScenarioError for a scenario that cannot be built."""
     if velocity_input is not None and velocity_input not in VELOCITY_INPUTS:
@@ -528,7 +543,15 @@ def MakeDressingDiagram(
     meshcat_visualizer = cloth_visualizer = None
     if meshcat is not None:
         meshcat_visualizer, cloth_visualizer = _add_visualization(
-            builder, meshcat, garment, cloth, limb, haptic_forces, guide
+            builder,
+            meshcat,
+            scenario,
+            garment,
+            cloth,
+            limb,
+            haptic_forces,
+            guide,
+            visualizer_params,
         )
 
     exported = {

@@ -22,7 +22,7 @@ from diagrams.calibrate import garment_f_max
 from diagrams.dressing import MakeDressingDiagram
 from diagrams.records import as_json
 from diagrams.scenarios import Scenario
-from systems.cloth_visualizer import write_recording
+from systems.cloth_visualizer import ClothVisualizerParams, write_recording
 
 # Modules whose LeafSystems make up each part of the timing split (the rest is framework).
 PARTS = {
@@ -115,16 +115,18 @@ def run_trial(
     record_path: str | Path | None = None,
     *,
     profile: bool = False,
+    visualizer_params: ClothVisualizerParams | None = None,
 ) -> TrialResult:
     """Simulate one trial of `scenario` (deterministic for its seed) until the monitor
     decides or the control time is over. With `meshcat`, the trial is drawn live and, with
     `record_path`, written as a self-contained HTML replay there. With `profile`, the
-    result's `part_seconds` splits the simulation's wall time by part."""
+    result's `part_seconds` splits the simulation's wall time by part. `visualizer_params`:
+    how the cloth is drawn (ClothVisualizerParams)."""
     start = time.perf_counter()
     f_max = garment_f_max(scenario)
     # The scale is in the value now, so that no later look-up applies it twice.
     scenario = dataclasses.replace(scenario, f_max=f_max.value, f_max_scale=1.0)
-    diagram, handles = MakeDressingDiagram(scenario, meshcat)
+    diagram, handles = MakeDressingDiagram(scenario, meshcat, visualizer_params=visualizer_params)
     simulator = Simulator(diagram)
     simulator.set_monitor(handles.monitor.monitor)
     context = simulator.get_mutable_context()

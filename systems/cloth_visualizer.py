@@ -101,6 +101,9 @@ class ClothVisualizerParams:
     adds one mesh to the HTML (12 bytes per vertex + 12 per face, then gzip and base64).
     prefix: Meshcat path of everything drawn here (relative paths live under /drake).
     failure_radius [m] and failure_rgba: the sphere that `mark_failure` puts where a trial failed.
+    cloth_colour: "uniform" (cloth_rgba) or "strain": each vertex coloured by `vertex_strain`
+    over the limit strain on the sensors' green -> yellow -> red map (opaque: Meshcat's
+    per-vertex colours have no alpha).
     Colours are [r, g, b, a] in [0, 1], the cloth translucent so that the limb inside it
     shows; a sensor's colour runs green -> yellow -> red over |normalized force| in [0, 1]
     (clamped), quantized to `force_levels` levels. Loads with
@@ -118,6 +121,7 @@ class ClothVisualizerParams:
     guide_rgba: list[float] = dataclasses.field(default_factory=lambda: [0.55, 0.15, 0.75, 1.0])
     guide_line_width: float = 3.0
     failure_radius: float = 0.04
+    cloth_colour: str = "uniform"
     failure_rgba: list[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.0, 0.8])
 
 
@@ -155,6 +159,28 @@ def force_color(level: float) -> np.ndarray:
     return _YELLOW + (_RED - _YELLOW) * ((level - 0.5) / 0.5)
 
 
+CLOTH_COLOURS = ("uniform", "strain")
+
+
+def vertex_strain(vertices: np.ndarray, edges: np.ndarray, rest_lengths: np.ndarray) -> np.ndarray:
+    """Strain (N,) [-] of each vertex of `vertices` (N, 3) [m]: the largest stretch
+    `length / rest_length - 1` of the `edges` (E, 2) (rest lengths (E,) [m]) that meet it;
+    0 where none is stretched (compression is not drawn)."""
+    i, j = edges[:, 0], edges[:, 1]
+    strain = np.linalg.norm(vertices[i] - vertices[j], axis=1) / rest_lengths - 1.0
+    result = np.zeros(len(vertices))
+    np.maximum.at(result, i, strain)
+    np.maximum.at(result, j, strain)
+    return result
+
+
+def strain_colors(strain: np.ndarray, limit_strain: float) -> np.ndarray:
+    """RGB (N, 3) in [0, 1] of vertex strains (N,) [-]: force_color of strain /
+    limit_strain, green unstretched, red at (and beyond) the limit strain."""
+    levels = np.clip(np.asarray(strain, dtype=float) / limit_strain, 0.0, 1.0)
+    return np.array([force_color(level) for level in levels]).reshape(-1, 3)
+
+
 def force_levels_of(haptic_forces: np.ndarray, num_levels: int) -> np.ndarray:
     """Level index (S,) int in [0, num_levels) of each sensor's |force| (rows of
     `haptic_forces` (S, 3) [-], normalized, clamped to [0, 1])."""
@@ -173,7 +199,9 @@ class ClothVisualizer(LeafSystem):
     - `leading_target` (3) [m]: the leading sensor's target.
     - `guide_curve` (3M) [m]: M points of the guide spline, row-major (M, 3).
 
-    `faces` (F, 3) int index the N vertices (N defaults to faces.max() + 1). Live, the cloth
+    `faces` (F, 3) int index the N vertices (N defaults to faces.max() + 1). Colouring by
+    strain needs the stretch `edges` (E, 2), their `rest_lengths` (E,) [m] and the
+    `limit_strain` [-] at which the colour is red. Live, the cloth
     is one mesh (`<prefix>/cloth/mesh`) and the guide one line (`<prefix>/guide/line`);
     between `start_recording()` and `stop_recording()` they are per-frame objects with
     animated visibility (module docstring). Initialization deletes `<prefix>`.
@@ -188,6 +216,9 @@ class ClothVisualizer(LeafSystem):
         *,
         num_guide_points: int = 64,
         num_vertices: int | None = None,
+        edges: np.ndarray | None = None,
+        rest_lengths: np.ndarray | None = None,
+        limit_strain: float | None = None,
     ):
         super().__init__()
         params = params if params is not None else ClothVisualizerParams()
@@ -211,6 +242,20 @@ class ClothVisualizer(LeafSystem):
         for name in ("cloth_rgba", "target_rgba", "guide_rgba", "failure_rgba"):
             if len(getattr(params, name)) != 4:
                 raise ValueError(f"{name} must be [r, g, b, a]")
+        if params.cloth_colour not in CLOTH_COLOURS:
+            raise ValueError(
+                f"cloth_colour = {params.cloth_colour!r}, allowed: {', '.join(CLOTH_COLOURS)}"
+            )
+        if params.cloth_colour == "strain":
+            if edges is None or rest_lengths is None or limit_strain is None:
+                raise ValueError("cloth_colour 'strain' needs edges, rest_lengths, limit_strain")
+            edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+            rest_lengths = np.asarray(rest_lengths, dtype=float).reshape(-1)
+            if len(edges) != len(rest_lengths) or edges.max() >= num_vertices:
+                raise ValueError("edges and rest_lengths must match and index the vertices")
+            if not (np.all(rest_lengths > 0) and limit_strain > 0):
+                raise ValueError("rest_lengths and limit_strain must be positive")
+        self._edges, self._rest_lengths, self._limit_strain = edges, rest_lengths, limit_strain
 
         self._meshcat = meshcat
         self._params = params
@@ -383,6 +428,12 @@ class ClothVisualizer(LeafSystem):
         self._last_recorded_time = time
 
     def _draw_cloth(self, path: str, vertices: np.ndarray) -> None:
+        """Draw the cloth `vertices` (3, N) [m] at `path`."""
+        if self._params.cloth_colour == "strain":
+            strain = vertex_strain(vertices.T, self._edges, self._rest_lengths)
+            colors = np.asfortranarray(strain_colors(strain, self._limit_strain).T)
+            self._meshcat.SetTriangleColorMesh(path, vertices, self._faces, colors)
+            return
         self._meshcat.SetTriangleMesh(path, vertices, self._faces, Rgba(*self._params.cloth_rgba))
 
     def _draw_guide(self, path: str, guide: np.ndarray) -> None:

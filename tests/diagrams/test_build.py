@@ -91,3 +91,20 @@ def test_recorded_replay_is_a_self_contained_html(tmp_path, capsys):
     html = replay.read_text()
     assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:200]
     assert "http://" not in html.split("<script", 1)[0]
+
+
+def test_colour_by_strain_reaches_the_cloth_visualizer(tmp_path, monkeypatch):
+    from systems import cloth_visualizer
+
+    drawn = []
+    monkeypatch.setattr(
+        cloth_visualizer.Meshcat,
+        "SetTriangleColorMesh",
+        lambda self, path, *args, **kwargs: drawn.append(path),
+        raising=True,
+    )
+    replay = tmp_path / "strain.html"
+    argv = ["--task", "tube", "--scenario_text", SHORT, "--record", str(replay), "--json"]
+    assert main([*argv, "--colour-by", "strain"]) == 0
+    assert drawn and all("clothnav/cloth/frames/" in path for path in drawn)
+    assert replay.exists()

@@ -12,11 +12,14 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from systems.cloth_topology import mesh_edges
 from systems.cloth_visualizer import (
     ClothVisualizer,
     ClothVisualizerParams,
     force_color,
     force_levels_of,
+    strain_colors,
+    vertex_strain,
     write_recording,
 )
 
@@ -140,6 +143,10 @@ class KeyframeMeshcat:
         self.objects.add(path)
 
     SetTriangleMesh = SetLine = SetObject
+
+    def SetTriangleColorMesh(self, path, vertices, faces, colors):
+        self.objects.add(path)
+        self.colors = np.asarray(colors).T
 
     def Delete(self, path=""):
         self.objects = {p for p in self.objects if not p.startswith(path)}
@@ -291,3 +298,51 @@ def test_the_failure_marker_shows_from_the_failure_time_on():
         assert fake.visible("clothnav/failure", time) is shown, time
     with pytest.raises(ValueError, match="finite"):
         dut.mark_failure([np.nan, 0.0, 0.0], 0.5)
+
+
+def test_vertex_strain_is_zero_at_rest_and_marks_a_stretched_edges_two_vertices():
+    vertices, faces = sheet(4)
+    edges = mesh_edges(faces)
+    rest = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    at_rest = vertex_strain(vertices, edges, rest)
+    np.testing.assert_allclose(at_rest, 0.0, atol=1e-12)
+    np.testing.assert_allclose(strain_colors(at_rest, 0.2), [force_color(0.0)] * len(vertices))
+    # Rigidly moved: still unstretched.
+    np.testing.assert_allclose(vertex_strain(vertices + [0.3, -1, 2], edges, rest), 0, atol=1e-12)
+    # One edge 10 % longer (its rest length shortened): only its two vertices are strained.
+    a, b = edges[0]
+    shortened = rest.copy()
+    shortened[0] /= 1.1
+    strain = vertex_strain(vertices, edges, shortened)
+    np.testing.assert_allclose(strain[[a, b]], 0.1)
+    assert np.all(np.delete(strain, [a, b]) == 0.0)
+    colors = strain_colors(strain, 0.2)  # half the limit strain: yellow
+    np.testing.assert_allclose(colors[[a, b]], [force_color(0.5)] * 2)
+    np.testing.assert_allclose(strain_colors(np.array([0.5]), 0.2), [force_color(1.0)])
+
+
+def test_strain_colouring_draws_per_vertex_colours():
+    fake = KeyframeMeshcat()
+    vertices, faces = sheet()
+    edges = mesh_edges(faces)
+    rest = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    with pytest.raises(ValueError, match="needs edges"):
+        ClothVisualizer(fake, faces, NUM_SENSORS, ClothVisualizerParams(cloth_colour="strain"))
+    with pytest.raises(ValueError, match="cloth_colour"):
+        ClothVisualizer(fake, faces, NUM_SENSORS, ClothVisualizerParams(cloth_colour="rainbow"))
+    dut = ClothVisualizer(
+        fake,
+        faces,
+        NUM_SENSORS,
+        ClothVisualizerParams(cloth_colour="strain"),
+        num_guide_points=NUM_GUIDE_POINTS,
+        edges=edges,
+        rest_lengths=rest,
+        limit_strain=0.2,
+    )
+    publish_at(dut, vertices, [0.5])  # the waved sheet: its edges stretch in z
+    assert "clothnav/cloth/mesh" in fake.objects
+    waved = wave(vertices, 0.5)
+    expected = strain_colors(vertex_strain(waved, edges, rest), 0.2)
+    np.testing.assert_allclose(fake.colors, expected)
+    assert not np.allclose(fake.colors, force_color(0.0))
