@@ -6,17 +6,18 @@ import numpy as np
 import pytest
 
 from benchmarks import cloth_step
-from systems.cloth import ClothParams
 from systems.cloth_topology import triangle_areas
 
 
 def test_cloth_step_prints_one_json_line_per_garment(capsys):
-    assert cloth_step.main(["--garments", "shorts", "--seconds", "0.05", "--repeats", "2"]) == 0
+    argv = ["--garments", "shorts", "--seconds", "0.05", "--repeats", "2", "--substeps", "3"]
+    assert cloth_step.main(argv) == 0
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 1
     dut = json.loads(lines[0])
     assert dut["garment"] == "shorts" and dut["status"] == "ok" and dut["repeats"] == 2
-    assert dut["fabric"] == "woven_cotton" and dut["substeps"] == ClothParams().substeps
+    # The line reports what ran: the substeps asked for, the garment's own fabric.
+    assert dut["substeps"] == 3 and dut["fabric"] == cloth_step.load_garment("shorts").fabric
     for backend in ("numba", "numpy"):
         assert dut[f"{backend}_real_time_factor"] >= dut[f"{backend}_median_real_time_factor"] > 0
     ratio = dut["numba_real_time_factor"] / dut["numpy_real_time_factor"]

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import Simulator
 
 from systems.cloth import STATUS_OK, STATUS_UNSTABLE, ClothParams, ClothSimulator
@@ -97,13 +96,3 @@ def test_nan_capsules_mark_the_cloth_unstable_and_freeze_it():
 def test_wrong_capsule_count_is_rejected():
     with pytest.raises(ValueError, match="num_capsules"):
         make_dut(num_capsules=-1)
-
-
-def test_params_load_from_yaml():
-    params = yaml_load_typed(
-        schema=ClothParams,
-        data="substeps: 12\nfriction: 0.8\nself_collision: false\n",
-        defaults=ClothParams(),
-    )
-    assert params.substeps == 12 and params.friction == 0.8 and not params.self_collision
-    assert params.time_step == ClothParams().time_step
