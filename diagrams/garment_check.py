@@ -365,3 +365,16 @@ def run_check(arguments: argparse.Namespace) -> int:
     else:
         print_check(report)
     return 0 if report.ok else 1
+
+
+def run_render_in_task(arguments: argparse.Namespace) -> int:
+    """`render GARMENT --task T --output PNG`: the picture `check` draws (the garment
+    settled and posed with the task's limb at the start of control), without the report.
+    Exit status: 0, or 2 when the garment cannot be built."""
+    try:
+        check_garment(arguments.garment, arguments.task, picture=arguments.output)
+    except (ScenarioError, GarmentError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(f"wrote {arguments.output}")
+    return 0

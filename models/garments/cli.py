@@ -79,10 +79,12 @@ def _print_summary(summary: dict) -> None:
         print(f"warning: {warning}")
 
 
-def main(argv: list[str] | None = None, extensions: dict | None = None) -> int:
+def main(argv: list[str] | None = None, extensions: dict | None = None, render_in_task=None) -> int:
     """The command line. `extensions`: name -> (add its subparser to `commands`, run it on
     the parsed arguments -> exit status), for commands that need more than this package
-    (`check`, which simulates the garment in a task, lives in diagrams/)."""
+    (`check`, which simulates the garment in a task, lives in diagrams/). `render_in_task`:
+    runs `render --task` on the parsed arguments -> exit status (it poses the garment with
+    the task's limb, as `check` does, so it too lives in diagrams/)."""
     parser = argparse.ArgumentParser(
         prog="python -m models.garments", description="Inspect, draw and check garments."
     )
@@ -96,9 +98,16 @@ def main(argv: list[str] | None = None, extensions: dict | None = None) -> int:
     render = commands.add_parser("render", help="draw the garment and its loops into a PNG")
     render.add_argument("garment", help="an .obj or .yaml file, or tube|jacket|shorts|tshirt")
     render.add_argument("--output", required=True, help="PNG path")
+    render.add_argument(
+        "--task", default=None, help="draw it posed with this task's limb at its start pose"
+    )
     arguments = parser.parse_args(argv)
     if arguments.command in extensions:
         return extensions[arguments.command][1](arguments)
+    if arguments.command == "render" and arguments.task is not None:
+        if render_in_task is None:
+            parser.error("render --task needs `python -m models.garments` (it builds the task)")
+        return render_in_task(arguments)
     try:
         garment = load_garment(arguments.garment)
     except GarmentError as error:

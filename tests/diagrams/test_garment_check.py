@@ -89,3 +89,26 @@ def test_an_obj_without_a_description_is_refused(tmp_path, capsys):
     code = main(["check", str(path), "--task", "shorts"], {"check": (add_check_command, run_check)})
     assert code == 2
     assert "write a description YAML" in capsys.readouterr().err
+
+
+def test_render_with_a_task_draws_the_limb(tmp_path, monkeypatch, capsys):
+    from diagrams import garment_check
+    from models.garments.cli import main
+
+    drawn = []
+    render_garment = garment_check.render_garment
+
+    def spy(garment, path, **kwargs):
+        drawn.append(kwargs.get("capsules"))
+        render_garment(garment, path, **kwargs)
+
+    monkeypatch.setattr(garment_check, "render_garment", spy)
+    picture = tmp_path / "tube.png"
+    argv = ["render", "tube", "--task", "tube", "--output", str(picture)]
+    with pytest.raises(SystemExit):  # without the hook, --task is refused
+        main(argv)
+    assert "render --task needs" in capsys.readouterr().err
+    assert main(argv, render_in_task=garment_check.run_render_in_task) == 0
+    assert len(drawn) == 1 and drawn[0] is not None
+    assert len(np.reshape(drawn[0], (-1, 7))) > 0  # the limb's capsules [a, b, radius]
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
