@@ -67,6 +67,7 @@ from benchmarks.cloth_step import (  # noqa: E402
 )
 from diagrams.probe import probe_garment  # noqa: E402
 from models import fabrics  # noqa: E402
+from models.garments import sheet_mesh  # noqa: E402
 from systems.cloth import STATUS_OK, ClothParams, ClothStepper  # noqa: E402
 
 # [m] the probe's radius: the benchmark arm's hand (cloth_step.ARM).
@@ -86,24 +87,6 @@ PATCH_SETTLE = 1.5
 PATCH_DEPTHS = (0.01, 0.02, 0.04)
 PATCH_WINDOW = 0.0025
 DEFAULT_GARMENTS = ("tshirt", "tshirt_m", "shorts", "jacket", "tube")
-
-
-def square_grid(count: int, edge: float, origin) -> tuple[np.ndarray, np.ndarray]:
-    """A horizontal square sheet of count x count vertices `edge` [m] apart (vertex
-    row * count + column) and its triangles, diagonals alternating."""
-    column, row = np.meshgrid(np.arange(count), np.arange(count))
-    vertices = np.stack(
-        [column.ravel() * edge, row.ravel() * edge, np.zeros(count * count)], axis=1
-    ) + np.asarray(origin, dtype=float)
-    faces = []
-    for r in range(count - 1):
-        for c in range(count - 1):
-            a = r * count + c
-            if (r + c) % 2 == 0:
-                faces += [[a, a + 1, a + count + 1], [a, a + count + 1, a + count]]
-            else:
-                faces += [[a, a + 1, a + count], [a + 1, a + count + 1, a + count]]
-    return vertices, np.asarray(faces, dtype=np.int64)
 
 
 def peak_arm_force(garment, params: ClothParams, seconds: float) -> tuple[float, float | None]:
@@ -134,7 +117,7 @@ def patch_forces(fabric: str, params: ClothParams, resolution: str) -> list[floa
     """Force [N] on the sphere at each of `PATCH_DEPTHS` past contact in the patch test."""
     edge = PATCH_EDGE / (2.0 if resolution == "halved" else 1.0)
     count = round(PATCH_SIDE / edge) + 1
-    vertices, faces = square_grid(count, edge, (-PATCH_SIDE / 2, -PATCH_SIDE / 2, 1.0))
+    vertices, faces = sheet_mesh(count, count, edge, (-PATCH_SIDE / 2, -PATCH_SIDE / 2, 1.0))
     border = np.flatnonzero(
         np.isclose(np.abs(vertices[:, 0]), PATCH_SIDE / 2)
         | np.isclose(np.abs(vertices[:, 1]), PATCH_SIDE / 2)

@@ -52,6 +52,7 @@ from models.garments.generators import (
     make_shorts,
     make_tshirt,
     make_tube,
+    sheet_mesh,
 )
 from models.garments.render import render_garment
 
@@ -76,4 +77,5 @@ __all__ = [
     "make_tshirt",
     "make_tube",
     "render_garment",
+    "sheet_mesh",
 ]

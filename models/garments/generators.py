@@ -199,6 +199,32 @@ def _garment_from_builder(
     return garment
 
 
+def sheet_mesh(
+    columns: int, rows: int, spacing: float, origin=(0.0, 0.0, 0.0), vertical: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """A rectangular triangulated sheet: vertices (rows * columns, 3) [m] and faces.
+
+    Horizontal sheets span x and y at height origin z; vertical ones span x and z (row 0
+    at the top). Vertex index = row * columns + column.
+    """
+    column, row = np.meshgrid(np.arange(columns), np.arange(rows))
+    u = column.reshape(-1) * spacing
+    v = row.reshape(-1) * spacing
+    zeros = np.zeros_like(u)
+    local = np.stack([u, zeros, -v] if vertical else [u, v, zeros], axis=1)
+    vertices = local + np.asarray(origin, dtype=float)
+    faces = []
+    for r in range(rows - 1):
+        for c in range(columns - 1):
+            a = r * columns + c
+            # Alternate the diagonal so that the sheet has no preferred shear direction.
+            if (r + c) % 2 == 0:
+                faces += [[a, a + 1, a + columns + 1], [a, a + columns + 1, a + columns]]
+            else:
+                faces += [[a, a + 1, a + columns], [a + 1, a + columns + 1, a + columns]]
+    return vertices, np.asarray(faces, dtype=np.int64)
+
+
 def make_tube(resolution: float = 66.0, *, radius: float = 0.12, length: float = 0.6) -> Garment:
     """A cloth tube (an isolated sleeve) along the x axis, centred at the origin.
 

@@ -6,6 +6,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from models.fabrics import fabric
+from models.garments import sheet_mesh
 from systems.cloth import (
     STATUS_OK,
     STATUS_UNSTABLE,
@@ -18,32 +19,6 @@ from systems.cloth import (
 from systems.cloth_topology import build_topology
 
 NO_CAPSULES = np.zeros((0, 7))
-
-
-def make_sheet(
-    columns: int, rows: int, spacing: float, origin=(0.0, 0.0, 0.0), vertical: bool = False
-) -> tuple[np.ndarray, np.ndarray]:
-    """A rectangular triangulated sheet: vertices (rows * columns, 3) [m] and faces.
-
-    Horizontal sheets span x and y at height origin z; vertical ones span x and z (row 0
-    at the top). Vertex index = row * columns + column.
-    """
-    column, row = np.meshgrid(np.arange(columns), np.arange(rows))
-    u = column.reshape(-1) * spacing
-    v = row.reshape(-1) * spacing
-    zeros = np.zeros_like(u)
-    local = np.stack([u, zeros, -v] if vertical else [u, v, zeros], axis=1)
-    vertices = local + np.asarray(origin, dtype=float)
-    faces = []
-    for r in range(rows - 1):
-        for c in range(columns - 1):
-            a = r * columns + c
-            # Alternate the diagonal so that the sheet has no preferred shear direction.
-            if (r + c) % 2 == 0:
-                faces += [[a, a + 1, a + columns + 1], [a, a + columns + 1, a + columns]]
-            else:
-                faces += [[a, a + 1, a + columns], [a + 1, a + columns + 1, a + columns]]
-    return vertices, np.asarray(faces, dtype=np.int64)
 
 
 def capsule(a, b, radius) -> np.ndarray:
@@ -61,7 +36,7 @@ def distance_to_axis(points: np.ndarray, row: np.ndarray) -> np.ndarray:
 
 def hanging_sheet(params: ClothParams, columns=21, rows=21, spacing=0.02):
     """A vertical sheet in the x-z plane pinned along its top row."""
-    vertices, faces = make_sheet(columns, rows, spacing, origin=(-0.2, 0.0, 1.0), vertical=True)
+    vertices, faces = sheet_mesh(columns, rows, spacing, origin=(-0.2, 0.0, 1.0), vertical=True)
     return ClothStepper(vertices, faces, np.arange(columns), params)
 
 
@@ -92,7 +67,7 @@ def test_pinned_particles_follow_moving_targets():
 
 def test_free_fall_follows_half_g_t_squared():
     params = ClothParams(damping=0.0)
-    vertices, faces = make_sheet(8, 8, 0.02, origin=(0.0, 0.0, 2.0))
+    vertices, faces = sheet_mesh(8, 8, 0.02, origin=(0.0, 0.0, 2.0))
     dut = ClothStepper(vertices, faces, [], params)
     steps = 50
     for _ in range(steps):
@@ -143,7 +118,7 @@ def test_no_particle_inside_a_moving_capsule_and_no_tunnelling():
 def drape_over_capsule(friction: float, steps: int):
     """A horizontal sheet released above a static horizontal capsule, off centre."""
     params = ClothParams(friction=friction, self_collision=False)
-    vertices, faces = make_sheet(17, 9, 0.02, origin=(-0.14, -0.08, 0.06))
+    vertices, faces = sheet_mesh(17, 9, 0.02, origin=(-0.14, -0.08, 0.06))
     dut = ClothStepper(vertices, faces, [], params)
     row = capsule([0.0, -0.3, 0.0], [0.0, 0.3, 0.0], 0.03)[0]
     for _ in range(steps):
@@ -169,7 +144,7 @@ def test_friction_holds_a_drape_or_lets_it_slide(friction):
 
 
 def test_contact_forces_zero_without_contact():
-    vertices, faces = make_sheet(8, 8, 0.02, origin=(0.0, 0.0, 1.0))
+    vertices, faces = sheet_mesh(8, 8, 0.02, origin=(0.0, 0.0, 1.0))
     dut = ClothStepper(vertices, faces, [], ClothParams())
     far_capsule = capsule([0.0, 0.0, 0.0], [0.5, 0.0, 0.0], 0.05)
     for _ in range(10):
@@ -205,7 +180,7 @@ def two_layers(self_collision: bool):
     closing at up to about half a collision distance per step, see
     `self_collision_search_radius`.)"""
     columns, spacing = 15, 0.0125
-    lower, faces = make_sheet(columns, columns, spacing, origin=(0.0, 0.0, 1.0))
+    lower, faces = sheet_mesh(columns, columns, spacing, origin=(0.0, 0.0, 1.0))
     upper = lower + np.array([0.5 * spacing + 0.02, 0.5 * spacing + 0.02, 0.035])
     border = np.flatnonzero(
         (np.isclose(lower[:, 0], 0.0) | np.isclose(lower[:, 0], lower[:, 0].max()))
@@ -248,7 +223,7 @@ def test_numba_kernel_matches_numpy_reference(fabric):
     params = ClothParams(
         fabric=fabric, friction=0.6, self_collision=True, self_collision_distance=0.012
     )
-    vertices, faces = make_sheet(15, 15, 0.02, origin=(-0.14, 0.0, 0.5), vertical=True)
+    vertices, faces = sheet_mesh(15, 15, 0.02, origin=(-0.14, 0.0, 0.5), vertical=True)
     pins = np.arange(15)
     compiled = ClothStepper(vertices, faces, pins, params, backend="numba")
     reference = ClothStepper(vertices, faces, pins, params, backend="numpy")
@@ -295,7 +270,7 @@ def test_a_folded_hinge_opens_and_keeps_its_momentum():
 
 def test_constraints_prepared_for_other_params_are_recomputed():
     params = ClothParams(self_collision=False)
-    vertices, faces = make_sheet(8, 8, 0.02, origin=(0.0, 0.0, 0.5), vertical=True)
+    vertices, faces = sheet_mesh(8, 8, 0.02, origin=(0.0, 0.0, 0.5), vertical=True)
     topology = make_topology(vertices, faces, np.arange(8), params)
     stale = prepare_constraints(topology, ClothParams(substeps=3))
     state = (vertices, np.full_like(vertices, 0.3), NO_CAPSULES, NO_CAPSULES)
@@ -333,7 +308,7 @@ def test_bad_meshes_are_rejected_clearly(vertices, faces, message):
 
 
 def test_bad_params_are_rejected_clearly():
-    vertices, faces = make_sheet(3, 3, 0.1)
+    vertices, faces = sheet_mesh(3, 3, 0.1)
     with pytest.raises(ValueError, match="substeps"):
         ClothStepper(vertices, faces, [], ClothParams(substeps=0))
     with pytest.raises(ValueError, match="fabric must be one of"):
@@ -342,7 +317,7 @@ def test_bad_params_are_rejected_clearly():
 
 def test_a_capsule_placed_into_the_cloth_pushes_it_out_without_flinging_it():
     params = ClothParams(damping=0.0, self_collision=False)
-    vertices, faces = make_sheet(11, 11, 0.02, origin=(-0.1, -0.1, 1.0))
+    vertices, faces = sheet_mesh(11, 11, 0.02, origin=(-0.1, -0.1, 1.0))
     dut = ClothStepper(vertices, faces, [], params)
     row = capsule([-0.3, 0.0, 0.99], [0.3, 0.0, 0.99], 0.03)[0]
     depth_before = 0.03 + params.thickness - distance_to_axis(vertices, row)

@@ -6,6 +6,7 @@ import pytest
 
 import models.fabrics
 from models.fabrics import FABRICS, Fabric, fabric
+from models.garments import sheet_mesh
 from systems.cloth import ClothParams, ClothStepper
 from systems.cloth_topology import (
     bending_compliances,
@@ -16,7 +17,7 @@ from systems.cloth_topology import (
     stretch_compliances,
     triangle_areas,
 )
-from tests.systems.test_cloth import NO_CAPSULES, make_sheet
+from tests.systems.test_cloth import NO_CAPSULES
 
 GRAVITY = 9.81
 
@@ -105,7 +106,7 @@ def test_hinge_energies_of_a_sheet_on_a_cylinder_are_the_plates(side, angle_deg)
 
 
 def test_rigid_motions_store_no_bending_energy():
-    vertices, faces = make_sheet(6, 6, 0.02)
+    vertices, faces = sheet_mesh(6, 6, 0.02)
     bent = vertices.copy()
     bent[:, 2] = 2.0 * (vertices[:, 0] - 0.05) ** 2
     rotation = np.linalg.qr(np.random.default_rng(0).normal(size=(3, 3)))[0]
@@ -121,7 +122,7 @@ def hang(fabric_name: str, spacing: float, substeps: int = 40, seconds: float = 
     """Elongation [m] of a 0.4 m square sheet of `fabric_name` hanging from its top row
     after `seconds` (damped, so that it is at rest)."""
     count = round(0.4 / spacing) + 1
-    vertices, faces = make_sheet(count, count, spacing, origin=(0.0, 0.0, 1.0), vertical=True)
+    vertices, faces = sheet_mesh(count, count, spacing, origin=(0.0, 0.0, 1.0), vertical=True)
     params = ClothParams(fabric=fabric_name, substeps=substeps, self_collision=False, damping=5.0)
     dut = ClothStepper(vertices, faces, np.arange(count), params)
     for _ in range(round(seconds / params.time_step)):
@@ -149,7 +150,7 @@ def test_tethers_stop_a_soft_fabric_at_its_limit_strain(test_fabrics):
 
 
 def test_masses_and_tethers_follow_the_fabric():
-    vertices, faces = make_sheet(5, 5, 0.02, vertical=True)
+    vertices, faces = sheet_mesh(5, 5, 0.02, vertical=True)
     for dut in FABRICS.values():
         topology = build_topology(vertices, faces, np.arange(5), dut)
         np.testing.assert_allclose(topology.mass.sum(), dut.area_density * 0.08 * 0.08)

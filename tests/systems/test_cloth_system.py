@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from models.garments import sheet_mesh
 from systems.cloth import STATUS_OK, STATUS_UNSTABLE, ClothParams, ClothSimulator
-from tests.systems.test_cloth import make_sheet
 
 COLUMNS, ROWS = 11, 9
 
 
 def make_dut(params: ClothParams | None = None, num_capsules: int = 2):
     """A horizontal sheet pinned along its edge y = 0 (its first row)."""
-    vertices, faces = make_sheet(COLUMNS, ROWS, 0.02, origin=(-0.1, 0.0, 1.0))
+    vertices, faces = sheet_mesh(COLUMNS, ROWS, 0.02, origin=(-0.1, 0.0, 1.0))
     pinned = np.arange(COLUMNS)
     return ClothSimulator(vertices, faces, pinned, params or ClothParams(), num_capsules), vertices
 
