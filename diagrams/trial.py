@@ -152,10 +152,13 @@ def run_trial(
     simulation_seconds = time.perf_counter() - simulation_start
     outcome = handles.monitor.outcome(handles.monitor.GetMyContextFromRoot(context))
     if recording:
-        handles.cloth_visualizer.stop_recording()
+        visualizer = handles.cloth_visualizer
+        # The last frame: the state the trial ended in (not after an exception, whose
+        # inputs may not evaluate).
+        visualizer.stop_recording(None if message else visualizer.GetMyContextFromRoot(context))
         detail = outcome.failure_detail
         if not message and detail is not None and detail.position is not None:
-            handles.cloth_visualizer.mark_failure(detail.position, detail.time)
+            visualizer.mark_failure(detail.position, detail.time)
         write_recording(meshcat, Path(record_path))
 
     failure = "error" if message else (outcome.failure if outcome.decided else "timeout")

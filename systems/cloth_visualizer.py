@@ -320,8 +320,14 @@ class ClothVisualizer(LeafSystem):
         self._last_recorded_time = -math.inf
         self._shown_levels[:] = -1
 
-    def stop_recording(self) -> None:
-        """Go back to drawing one live cloth mesh; recorded frames stay in the scene."""
+    def stop_recording(self, context=None) -> None:
+        """Go back to drawing one live cloth mesh; recorded frames stay in the scene. With
+        `context` (this system's), the state at its time is recorded first as a last frame,
+        however soon after the previous one: the state a trial ended in (its failure) would
+        otherwise show only as the frame up to `recording_frame_period` before it."""
+        if context is not None and self._recording:
+            if context.get_time() > self._last_recorded_time:
+                self._publish(context, force_frame=True)
         self._recording = False
 
     def mark_failure(self, position, time: float) -> None:
@@ -365,12 +371,13 @@ class ClothVisualizer(LeafSystem):
         )
         self._objects_drawn = True
 
-    def _publish(self, context) -> None:
+    def _publish(self, context, force_frame: bool = False) -> None:
         if not self._objects_drawn:
             self._draw_fixed_objects()
         time = context.get_time()
         record_frame = self._recording and (
-            time - self._last_recorded_time >= self._params.recording_frame_period - 1e-9
+            force_frame
+            or time - self._last_recorded_time >= self._params.recording_frame_period - 1e-9
         )
         if record_frame and self._first_recorded_time is None:
             self._first_recorded_time = time

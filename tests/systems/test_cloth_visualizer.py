@@ -190,6 +190,25 @@ def test_recording_shows_exactly_the_current_cloth_frame():
             assert shown == [expected[sensor]], (time, sensor)
 
 
+def test_stopping_a_recording_keeps_the_state_it_ended_in_as_a_last_frame():
+    fake = KeyframeMeshcat()
+    vertices, faces = sheet()
+    dut = ClothVisualizer(fake, faces, NUM_SENSORS, num_guide_points=NUM_GUIDE_POINTS)
+    dut.start_recording()
+    publish_at(dut, vertices, np.arange(32) / 30.0)  # frames at 0, 0.1, ..., 1.0
+    assert dut.num_recorded_frames() == 11
+    end = dut.CreateDefaultContext()
+    end.SetTime(1.04)  # less than recording_frame_period after the last frame
+    fix_inputs(dut, end, vertices, 1.04)
+    dut.stop_recording(end)
+    assert dut.num_recorded_frames() == 12
+    for time, frame in [(1.0, 10), (1.039, 10), (1.04, 11), (2.0, 11)]:
+        shown = [k for k in range(12) if fake.visible(f"clothnav/cloth/frames/{k}", time)]
+        assert shown == [frame], time
+    dut.stop_recording(end)  # not recording any more: nothing added
+    assert dut.num_recorded_frames() == 12
+
+
 def payloads(html):
     """The decoded messages inlined as base64 data URLs (gzipped or not) in `html`."""
     found = re.findall(r'fetch\("data:application/([a-z-]+);base64,([A-Za-z0-9+/=]+)"', html)
