@@ -301,7 +301,7 @@ def check_garment(
             positions=positions,
             capsules=np.asarray(capsules),
             title=f"{garment.name} in the {task} task at the start of control "
-            f"(t = {timing.settle + timing.interpolation:g} s)",
+            f"(t = {timing.settle + timing.interpolation:g} s, trial seed {seed})",
         )
         report.picture = str(picture)
     return report
@@ -368,11 +368,12 @@ def run_check(arguments: argparse.Namespace) -> int:
 
 
 def run_render_in_task(arguments: argparse.Namespace) -> int:
-    """`render GARMENT --task T --output PNG`: the picture `check` draws (the garment
-    settled and posed with the task's limb at the start of control), without the report.
-    Exit status: 0, or 2 when the garment cannot be built."""
+    """`render GARMENT --task T [--seed S] --output PNG`: the picture `check` draws (the
+    garment settled and posed with the task's limb at the start of control of trial seed S,
+    default 0), without the report. Exit status: 0, or 2 when the garment cannot be built."""
+    seed = 0 if arguments.seed is None else arguments.seed
     try:
-        check_garment(arguments.garment, arguments.task, picture=arguments.output)
+        check_garment(arguments.garment, arguments.task, seed=seed, picture=arguments.output)
     except (ScenarioError, GarmentError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

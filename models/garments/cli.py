@@ -101,7 +101,13 @@ def main(argv: list[str] | None = None, extensions: dict | None = None, render_i
     render.add_argument(
         "--task", default=None, help="draw it posed with this task's limb at its start pose"
     )
+    render.add_argument(
+        "--seed", type=int, default=None, help="with --task: the trial seed of the start pose"
+    )
     arguments = parser.parse_args(argv)
+    if getattr(arguments, "seed", None) is not None and arguments.command == "render":
+        if arguments.task is None:
+            parser.error("render --seed needs --task (the seed draws that task's start pose)")
     if arguments.command in extensions:
         return extensions[arguments.command][1](arguments)
     if arguments.command == "render" and arguments.task is not None:

@@ -95,11 +95,12 @@ def test_render_with_a_task_draws_the_limb(tmp_path, monkeypatch, capsys):
     from diagrams import garment_check
     from models.garments.cli import main
 
-    drawn = []
+    drawn, cloth = [], []
     render_garment = garment_check.render_garment
 
     def spy(garment, path, **kwargs):
         drawn.append(kwargs.get("capsules"))
+        cloth.append(kwargs.get("positions"))
         render_garment(garment, path, **kwargs)
 
     monkeypatch.setattr(garment_check, "render_garment", spy)
@@ -112,3 +113,13 @@ def test_render_with_a_task_draws_the_limb(tmp_path, monkeypatch, capsys):
     assert len(drawn) == 1 and drawn[0] is not None
     assert len(np.reshape(drawn[0], (-1, 7))) > 0  # the limb's capsules [a, b, radius]
     assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # --seed draws that trial's start: the tube's seed turns the garment (its initial
+    # condition), so the same seed draws the same cloth and another seed another.
+    hook = garment_check.run_render_in_task
+    for seed in ("0", "3"):
+        assert main([*argv, "--seed", seed], render_in_task=hook) == 0
+    np.testing.assert_array_equal(cloth[1], cloth[0])
+    assert not np.allclose(cloth[2], cloth[0], atol=0.01)
+    with pytest.raises(SystemExit):
+        main(["render", "tube", "--seed", "3", "--output", str(picture)], render_in_task=hook)
+    assert "render --seed needs --task" in capsys.readouterr().err
