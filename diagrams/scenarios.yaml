@@ -17,6 +17,9 @@
 # the paper's times to completion of the two are nearly equal (tube 4.43 and 4.32 s, jacket
 # 6.30 and 6.42 s), so Baseline 1 is not a faster or slower mover but a force-blind one.
 
+# `_base` holds the paper's one protocol for every task (no task block overrides it):
+# friction 0.2 (Table I), the leading sensor's IK weight 40 times the trailing ones' (Sec.
+# III), 2 s of settling, 2 s of interpolation to the initial pose and 10 s of control (Sec. IV).
 _base: &base
   controller: haptic
   seed: 0

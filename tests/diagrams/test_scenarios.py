@@ -1,8 +1,16 @@
 """Typed scenarios: every task loads, overrides apply on top, bad names fail clearly."""
 
 import pytest
+import yaml
+from pydrake.common.yaml import yaml_load_typed
 
-from diagrams.scenarios import Scenario, ScenarioError, known_tasks, load_scenario
+from diagrams.scenarios import (
+    SCENARIOS_FILE,
+    Scenario,
+    ScenarioError,
+    known_tasks,
+    load_scenario,
+)
 from models.policy import SHIPPED_SEEDS, SpherePolicy, policy_directory
 
 PAPER_TASKS = ("tube", "jacket", "shorts", "tshirt")
@@ -15,17 +23,26 @@ def test_the_paper_tasks_and_upper_body_are_known():
     assert not any(task.startswith("_") for task in tasks)
 
 
+@pytest.fixture(scope="module")
+def protocol():
+    """The scenarios file's shared block `_base` as a Scenario: the one protocol (friction,
+    leading weight, phase timing) that the paper runs every task under."""
+    base = yaml.safe_load(SCENARIOS_FILE.read_text())["_base"]
+    return yaml_load_typed(schema=Scenario, data=yaml.safe_dump(base))
+
+
 @pytest.mark.parametrize("task", known_tasks())
-def test_every_task_loads_with_the_papers_protocol(task):
+def test_every_task_loads_under_the_one_protocol(task, protocol):
     dut = load_scenario(task)
     assert isinstance(dut, Scenario)
     assert dut.task == task
     assert dut.controller == "haptic"
-    assert dut.cloth.friction == pytest.approx(0.2)
     assert dut.f_max == 0, "F_max is the garment's own, from the probe test"
     assert dut.overforce_ends_trial
-    assert dut.control.leading_weight == pytest.approx(40.0)
-    assert (dut.timing.settle, dut.timing.interpolation, dut.timing.control) == (2.0, 2.0, 10.0)
+    # A task block may set its garment, limb and path, not the protocol.
+    assert dut.cloth.friction == protocol.cloth.friction
+    assert dut.control.leading_weight == protocol.control.leading_weight
+    assert dut.timing == protocol.timing
 
 
 def test_scenario_text_overrides_only_the_fields_it_names():
