@@ -8,10 +8,14 @@ Reported, each problem as a warning or an error:
 - pins: vertices per pinned name. Fewer than 3 vertices (or all on one line) cannot hold a
   cloth's orientation: it swings about them like a pendulum (warning).
 - loops: each loop's vertex indices, count and radius.
-- edge lengths: min, median, max. An edge shorter than `thickness / strain_limit` [m] tears
-  when a contact correction of one cloth thickness moves one of its ends and not the other
-  (strain = thickness / length), so such edges make strain tears almost unavoidable
-  (warning; 30 mm with the default 5 mm thickness and the fabrics' limit strain 1/6).
+- edge lengths: min, median, max. An edge shorter than
+  `(1 + friction) * control.linear_speed * (time_step / substeps) / strain_limit` [m] is
+  torn by one substep's contact alone: the capsule projection comes after the
+  stretch constraints in each substep, so the strain the monitor reads includes its last
+  correction of one end, at most the limb surface's travel in a substep (the controllers'
+  top speed `linear_speed` times the substep length) plus friction's tangential share of it
+  (warning; under a millimetre in the tasks). Stiffness does not enter: the compliances are
+  per edge from the fabric, so a fine mesh is not a stiffer cloth.
 - strain after settling (before the limb moves) and at the start of control: the largest
   edge strain and where. At or above the strain limit the trial tears at its first control
   step (error); above half of it, less than half the margin is left before any contact
@@ -203,16 +207,18 @@ def check_garment(
         "median": float(np.median(lengths)),
         "max": float(lengths.max()),
     }
-    report.short_edge_threshold = params.thickness / strain_limit
+    substep_travel = scenario.control.linear_speed * params.time_step / params.substeps
+    report.short_edge_threshold = (1.0 + params.friction) * substep_travel / strain_limit
     short = lengths < report.short_edge_threshold
     report.short_edges = int(short.sum())
     if report.short_edges:
         shortest = mesh.edges_unique[np.argmin(lengths)]
         report.warn(
-            f"{report.short_edges} edges are shorter than {1e3 * report.short_edge_threshold:.1f}"
-            f" mm (cloth thickness / strain limit), the shortest {1e3 * lengths.min():.1f} mm "
-            f"between vertices {shortest.tolist()}: a contact can tear them; remesh finer-"
-            "grained evenly or coarser"
+            f"{report.short_edges} edges are shorter than {1e3 * report.short_edge_threshold:.2f}"
+            f" mm, the shortest {1e3 * lengths.min():.2f} mm between vertices "
+            f"{shortest.tolist()}: one substep's contact correction of one end (the limb "
+            f"moving {1e3 * substep_travel:.3f} mm per substep) stretches them past the strain "
+            "limit; remesh them away or raise cloth.substeps"
         )
 
     # Cloth settings.
@@ -319,7 +325,7 @@ def print_check(report: GarmentCheck) -> None:
     print(
         f"edge lengths [mm]: min {1e3 * lengths['min']:.1f}, median {1e3 * lengths['median']:.1f}"
         f", max {1e3 * lengths['max']:.1f}; {report.short_edges} under "
-        f"{1e3 * report.short_edge_threshold:.1f} mm"
+        f"{1e3 * report.short_edge_threshold:.2f} mm (torn by one substep's contact)"
     )
     print(
         f"largest edge strain: {report.settled_strain:.3f} after settling, "

@@ -25,10 +25,9 @@ def test_the_tasks_own_shorts_pass_with_their_numbers(tmp_path):
     assert dut.pins == {name: 5 for name in garment.pinned}
     assert dut.loops["waistband"] == garment.loops["waistband"].tolist()
     assert 0 < dut.edge_lengths["min"] <= dut.edge_lengths["median"] <= dut.edge_lengths["max"]
-    # thickness / limit strain: 30 mm with the fabrics' 1/6, so this rule (whose premise, a
-    # contact correcting one end by a whole thickness, is the inextensible cloth's) counts
-    # most of the shorts' 2 cm edges; it is reported, as a warning.
-    assert dut.short_edge_threshold == pytest.approx(0.005 / dut.strain_limit)
+    # One substep's travel of the leg (0.2 m/s x 0.25 ms) tears no edge of a 2 cm mesh.
+    assert 0 < dut.short_edge_threshold < dut.edge_lengths["min"]
+    assert dut.short_edges == 0
     # Hanging from four arcs the shorts barely stretch; the leg reaches both route loops.
     assert 0 <= dut.settled_strain < 0.25 * dut.strain_limit
     assert set(dut.reach) == {"waistband", "right_leg_opening"}
@@ -51,8 +50,9 @@ def far_shorts(tmp_path):
 
 
 def test_problems_are_named_warnings_and_errors(far_shorts):
-    # A cloth 2 cm thick makes every edge "short" (threshold 2 cm / strain limit).
-    text = "{timing: {settle: 0.3, interpolation: 0.3}, cloth: {thickness: 0.02}}"
+    # A limb 100 times faster moves 5 mm per substep: one contact correction of that size
+    # tears the shorts' 2 cm edges (strain 1/4 > 1/6).
+    text = "{timing: {settle: 0.3, interpolation: 0.3}, control: {linear_speed: 20.0}}"
     dut = check_garment(str(far_shorts), "shorts", scenario_text=text)
     assert not dut.ok
     messages = {finding.level: [] for finding in dut.findings}
@@ -61,7 +61,7 @@ def test_problems_are_named_warnings_and_errors(far_shorts):
     warnings, errors = " ".join(messages["warning"]), " ".join(messages["error"])
     assert "pin 'one' holds 1 vertices" in warnings
     assert "sets no cloth settings, so the shorts task's apply" in warnings
-    assert dut.short_edge_threshold == pytest.approx(0.02 / dut.strain_limit)
+    assert dut.edge_lengths["min"] < dut.short_edge_threshold
     assert dut.short_edges > 0 and "edges are shorter than" in warnings
     assert "route loop 'loop_0' is out of reach" in errors
     assert dut.reach["loop_0"] > 2.0
