@@ -64,8 +64,7 @@ from diagrams.batch import parse_frictions  # noqa: E402
 from diagrams.dressing_env import TEAR_FAILURES, TIME_LIMIT_FAILURES, DressingEnv  # noqa: E402
 from diagrams.evaluate import SWEEP_FRICTIONS  # noqa: E402
 from models.policy import SpherePolicy, policy_directory  # noqa: E402
-from training.sphere_network import SpherePolicyNetwork  # noqa: E402
-from training.train import export_policy  # noqa: E402
+from training.train import export_policy, trpo_learner  # noqa: E402
 
 START_POLICY = "haptic_sphere"
 OUTPUT_POLICY = "haptic_sphere_cloth"
@@ -214,23 +213,9 @@ def _vec_env(config: FinetuneConfig):
 
 def build_model(config: FinetuneConfig, start: SpherePolicy, env) -> TRPO:
     """The TRPO learner with the starting policy's frame and bound, weights not yet set."""
-    model = TRPO(
-        SpherePolicyNetwork,
-        env,
-        learning_rate=config.learning_rate,
-        n_steps=config.steps_per_iteration // config.workers,
-        batch_size=config.critic_batch_size,
-        gamma=config.gamma,
-        gae_lambda=config.gae_lambda,
-        n_critic_updates=config.n_critic_updates,
-        target_kl=config.target_kl,
-        policy_kwargs={"frame": start.frame, "action_bound": start.action_bound},
-        seed=config.seed,
-        device="cpu",
-        verbose=0,
+    return trpo_learner(
+        config, env, num_envs=config.workers, frame=start.frame, action_bound=start.action_bound
     )
-    model.set_logger(Logger(folder=None, output_formats=[]))
-    return model
 
 
 class IterationCallback(BaseCallback):

@@ -177,24 +177,39 @@ class CurriculumCallback(BaseCallback):
 def build_model(config: TrainConfig) -> tuple[TRPO, BatchedFunnelVecEnv]:
     """The TRPO learner on a batched funnel that starts shallow."""
     env = BatchedFunnelVecEnv(config.num_envs, config.shallow, config.task, seed=config.seed)
+    model = trpo_learner(
+        config,
+        VecMonitor(env),
+        num_envs=config.num_envs,
+        frame=config.frame,
+        action_bound=config.task.action_bound,
+    )
+    return model, env
+
+
+def trpo_learner(config, env, *, num_envs: int, frame: str, action_bound: float) -> TRPO:
+    """sb3-contrib TRPO with the sphere network (`frame`, `action_bound` [funnel m/s]) on the
+    vectorized `env` of `num_envs` envs, silent, on the CPU. From `config` (a TrainConfig or
+    training.finetune_on_cloth's FinetuneConfig): learning_rate, steps_per_iteration (split
+    over the envs), critic_batch_size, gamma, gae_lambda, n_critic_updates, target_kl, seed."""
     model = TRPO(
         SpherePolicyNetwork,
-        VecMonitor(env),
+        env,
         learning_rate=config.learning_rate,
-        n_steps=config.steps_per_iteration // config.num_envs,
+        n_steps=config.steps_per_iteration // num_envs,
         batch_size=config.critic_batch_size,
         gamma=config.gamma,
         gae_lambda=config.gae_lambda,
         n_critic_updates=config.n_critic_updates,
         target_kl=config.target_kl,
-        policy_kwargs={"frame": config.frame, "action_bound": config.task.action_bound},
+        policy_kwargs={"frame": frame, "action_bound": action_bound},
         seed=config.seed,
         device="cpu",
         verbose=0,
     )
     # No log output: sb3's default logger would leave an empty SB3-<date> folder in /tmp.
     model.set_logger(Logger(folder=None, output_formats=[]))
-    return model, env
+    return model
 
 
 def policy_arrays(model: TRPO) -> dict[str, np.ndarray]:
