@@ -24,6 +24,13 @@ the policies were trained) and exits with status 1 if one fails:
   ``||act(R o) - R act(o)|| / ||act(o)||``: the task has no preferred direction.
 - ``success_rate``, ``deep_penetration_rate``, ``behind_wall_success_rate``: the funnel scores
   above; the behind-wall one is required of the proposed policy (variant ``haptic``) only.
+- ``zero_offset_velocity_into_force`` [funnel m/s]: at target offset 0, with normalized forces
+  of magnitude 0.01, 0.02, ..., 1 in 10 random directions each, the largest velocity component
+  against the force, i.e. towards the wall (the force on the sphere points away from it). A
+  trailing sensor's target is its own position, so this is every trailing sensor's input.
+- ``trailing_success_rate``: the share of trailing episodes (``training/funnel_env.py``; the
+  wall pushes the sphere, the target is the sphere's own position) without deep penetration,
+  under the same rules, as many as the funnel episodes. Holding still fails every one.
 """
 
 from __future__ import annotations
@@ -42,9 +49,11 @@ from models.policy import PolicyFormatError, SpherePolicy
 from training.funnel_env import (
     FunnelGeometry,
     FunnelTask,
+    TrailingStarts,
     geometry_rows,
     observe,
     sample_starts,
+    sample_trailing_starts,
     step_spheres,
     straight_path_blocked,
     wall_penetration,
@@ -127,6 +136,76 @@ def run_episodes(
     return Rollouts(reached, deep, steps, peak_force, mean_force, mean_speed)
 
 
+@dataclasses.dataclass
+class TrailingRollouts:
+    """Outcomes of n trailing episodes."""
+
+    deep: np.ndarray  # (n,) bool, went deep into the wall within the episode
+    mean_force: np.ndarray  # (n,) normalized force d / r averaged over the episode's steps [-]
+    path_length: np.ndarray  # (n,) distance the sphere moved [m]
+    wall_travel: np.ndarray  # (n,) distance the wall moved in the same steps [m]
+
+
+def run_trailing_episodes(
+    controller: Controller, starts: TrailingStarts, geometry: np.ndarray, task: FunnelTask
+) -> TrailingRollouts:
+    """Rolls out ``controller`` in trailing episodes for ``task.trailing_steps`` steps each."""
+    n = len(starts.positions)
+    positions = starts.positions.copy()
+    wall_shift = np.zeros((n, 3))
+    trailing = np.ones(n, dtype=bool)
+    depth, normal = wall_penetration(positions, starts.axes, geometry, task)
+    observations = observe(np.zeros((n, 3)), depth, normal, task)
+    active = np.ones(n, dtype=bool)
+    deep = np.zeros(n, dtype=bool)
+    steps = np.zeros(n, dtype=np.int64)
+    force_sum = np.zeros(n)
+    path_length = np.zeros(n)
+    for _ in range(task.trailing_steps):
+        indices = np.flatnonzero(active)
+        if not indices.size:
+            break
+        wall_shift[indices] += task.time_step * starts.wall_velocities[indices]
+        result = step_spheres(
+            positions[indices],
+            controller(observations[indices]),
+            starts.axes[indices],
+            geometry[indices],
+            task,
+            wall_shift=wall_shift[indices],
+            trailing=trailing[indices],
+        )
+        path_length[indices] += np.linalg.norm(result.positions - positions[indices], axis=1)
+        positions[indices] = result.positions
+        observations[indices] = result.observations
+        steps[indices] += 1
+        deep[indices] = result.deep
+        force_sum[indices] += np.linalg.norm(result.observations[:, 3:], axis=1)
+        active[indices] = ~result.terminated
+    wall_travel = np.linalg.norm(starts.wall_velocities, axis=1) * steps * task.time_step
+    return TrailingRollouts(deep, force_sum / np.maximum(steps, 1), path_length, wall_travel)
+
+
+def still_controller(observations: np.ndarray) -> np.ndarray:
+    """Baseline 1's trailing sensors: they do not move."""
+    return np.zeros((len(observations), 3))
+
+
+def _trailing_rates(rollouts: TrailingRollouts) -> dict:
+    kept = ~rollouts.deep
+    return {
+        "trailing_success_rate": float(kept.mean()),
+        "trailing_mean_force": float(rollouts.mean_force.mean()),
+        # Distance yielded over the wall's travel, where the sphere stayed out of deep contact:
+        # 1 is yielding just as far as the wall pushed.
+        "trailing_mean_yield_ratio": float(
+            (rollouts.path_length[kept] / np.maximum(rollouts.wall_travel[kept], 1e-12)).mean()
+        )
+        if kept.any()
+        else None,
+    }
+
+
 def blind_controller(task: FunnelTask) -> Controller:
     """Straight to the target at the speed bound, never overshooting (Baseline 1)."""
 
@@ -174,6 +253,10 @@ def evaluate_policy(
     behind = straight_path_blocked(positions, axes, geometry, task)
     learned = run_episodes(policy.act, positions, axes, geometry, task)
     blind = run_episodes(blind_controller(task), positions, axes, geometry, task)
+    # The trailing episodes from their own stream, so the leading ones stay as they were.
+    starts = sample_trailing_starts(np.random.default_rng((seed, 1)), episodes, geometry, task)
+    trailing = run_trailing_episodes(policy.act, starts, geometry, task)
+    still = run_trailing_episodes(still_controller, starts, geometry, task)
     return {
         "policy": policy.metadata.get("name"),
         "episodes": episodes,
@@ -182,7 +265,8 @@ def evaluate_policy(
         "funnel": dataclasses.asdict(wide),
         **_rates(learned, behind, task),
         "behind_wall_share": float(behind.mean()),
-        "haptics_blind": _rates(blind, behind, task),
+        **_trailing_rates(trailing),
+        "haptics_blind": {**_rates(blind, behind, task), **_trailing_rates(still)},
     }
 
 
@@ -194,8 +278,20 @@ ACCEPTANCE = {
     "success_rate": (">=", 0.99),
     "deep_penetration_rate": ("<=", 0.01),
     "behind_wall_success_rate": (">=", 0.95),
+    # Stated before the trailing episodes were trained. "The target positions of the trailing
+    # controllers are their current location x̄ = x. In other words, the trailing haptic
+    # controllers will try to stay stationary while avoiding exerting too much force on the
+    # cloth" (paper, section III-B): a trailing sphere never pushes into the cloth, to within
+    # the zero-input speed tolerance,
+    "zero_offset_velocity_into_force": ("<=", 0.01),
+    # and yields before it tears it, as often as a leading sphere reaches its target.
+    "trailing_success_rate": (">=", 0.99),
 }
 SYMMETRY_SAMPLES = 500
+# Normalized force magnitudes of the zero-offset check, a grid over (0, 1], each in
+# ZERO_OFFSET_DIRECTIONS random directions (a world-frame policy need not be equivariant).
+ZERO_OFFSET_FORCES = np.linspace(0.01, 1.0, 100)
+ZERO_OFFSET_DIRECTIONS = 10
 
 
 def symmetry_scores(policy: SpherePolicy, seed: int) -> dict:
@@ -231,6 +327,24 @@ def symmetry_scores(policy: SpherePolicy, seed: int) -> dict:
         "median_heading_error_deg": float(np.median(heading)),
         "rotation_error": float(np.median(errors)),
         "max_rotation_error": float(errors.max()),
+        **zero_offset_scores(policy, seed),
+    }
+
+
+def zero_offset_scores(policy: SpherePolicy, seed: int) -> dict:
+    """``zero_offset_velocity_into_force`` (module docstring) and the force magnitude where it
+    is largest, from ``seed``."""
+    rng = np.random.default_rng((seed, 2))
+    directions = rng.normal(size=(ZERO_OFFSET_DIRECTIONS, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    units = np.tile(directions, (len(ZERO_OFFSET_FORCES), 1))
+    magnitudes = np.repeat(ZERO_OFFSET_FORCES, ZERO_OFFSET_DIRECTIONS)
+    observations = np.hstack([np.zeros_like(units), magnitudes[:, None] * units])
+    into_force = -np.einsum("ij,ij->i", policy.act(observations), units)
+    worst = int(np.argmax(into_force))
+    return {
+        "zero_offset_velocity_into_force": float(into_force[worst]),
+        "zero_offset_worst_force": float(magnitudes[worst]),
     }
 
 
@@ -254,6 +368,7 @@ def acceptance_checks(policy: SpherePolicy, evaluation: dict, seed: int) -> dict
             "threshold": threshold,
             "pass": passed,
         }
+    checks["zero_offset_velocity_into_force"]["at_force"] = scores["zero_offset_worst_force"]
     return checks
 
 
