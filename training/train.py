@@ -7,9 +7,11 @@
 
 TRPO from sb3-contrib, an MLP of 2 x 32 tanh units for the policy and the value function, the
 paper's budget of 500 iterations x 4,000 steps by default, and the curriculum shallow -> wide
-funnel. The policy is trained in the frame it is shipped in (``--frame``, default
-``canonical``: ``models/policy.py`` and ``training/sphere_network.py``). The export is
-``policy.yaml`` plus ``weights.npz``.
+funnel. A quarter of the parallel envs (``FunnelTask.trailing_fraction``) run trailing
+episodes, the state a trailing sensor on the limb is in (``training/funnel_env.py``). The
+policy is trained in the frame it is shipped in (``--frame``, default ``canonical``:
+``models/policy.py`` and ``training/sphere_network.py``). The export is ``policy.yaml`` plus
+``weights.npz``, with the git commit the training ran from.
 
 Baseline 2's force-penalty weight is fixed by this rule, written before its sweep was run
 (``training/penalty_sweep.py``, weights 1, 3, 10, 30, 100). The paper describes Baseline 2 as
@@ -31,6 +33,7 @@ import argparse
 import dataclasses
 import json
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -221,8 +224,27 @@ def policy_arrays(model: TRPO) -> dict[str, np.ndarray]:
     return arrays
 
 
-def policy_metadata(config: TrainConfig, wall_seconds: float) -> dict:
-    """``policy.yaml`` without the evaluation (added once the export can be loaded)."""
+def source_revision() -> dict:
+    """The git commit of this code and whether the work tree had changes (``None`` outside a
+    git checkout)."""
+    root = Path(__file__).resolve().parent.parent
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(
+                ["git", *args], cwd=root, capture_output=True, text=True, timeout=30
+            )
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": git("rev-parse", "HEAD"), "dirty": None if status is None else bool(status)}
+
+
+def policy_metadata(config: TrainConfig, wall_seconds: float, source: dict | None = None) -> dict:
+    """``policy.yaml`` without the evaluation (added once the export can be loaded);
+    ``source`` is :func:`source_revision` taken when training began."""
     task = config.task
     return {
         "format_version": FORMAT_VERSION,
@@ -266,6 +288,10 @@ def policy_metadata(config: TrainConfig, wall_seconds: float) -> dict:
                 "wide": dataclasses.asdict(config.wide),
                 "ramp_fraction_of_iterations": config.curriculum_fraction,
             },
+            "trailing_episodes": "target = the sphere's own position before every step; the "
+            "sphere starts in contact, the wall translates towards it (training/funnel_env.py; "
+            "parameters under task: trailing_*)",
+            "trailing_slots": round(task.trailing_fraction * config.num_envs),
         },
         "training": {
             "algorithm": "TRPO (sb3-contrib)",
@@ -282,6 +308,8 @@ def policy_metadata(config: TrainConfig, wall_seconds: float) -> dict:
             "critic_learning_rate": config.learning_rate,
             "wall_seconds": round(wall_seconds, 1),
             "torch_threads": torch.get_num_threads(),
+            "source": source,
+            "host": platform.node(),
         },
         "library_versions": {
             "python": platform.python_version(),
@@ -305,6 +333,7 @@ def export_policy(model: TRPO, directory: Path, metadata: dict) -> SpherePolicy:
 def train(config: TrainConfig, directory: Path, progress_bar: bool = True) -> dict:
     """Trains, exports to ``directory``, evaluates on the wide funnel; returns the evaluation."""
     torch.set_num_threads(1)  # two threads collapse to a fraction of the speed on 2 cores
+    source = source_revision()
     model, env = build_model(config)
     total_steps = config.iterations * config.steps_per_iteration
     start = time.perf_counter()
@@ -314,7 +343,7 @@ def train(config: TrainConfig, directory: Path, progress_bar: bool = True) -> di
         progress_bar=progress_bar,
     )
     wall_seconds = time.perf_counter() - start
-    metadata = policy_metadata(config, wall_seconds)
+    metadata = policy_metadata(config, wall_seconds, source)
     policy = export_policy(model, directory, metadata)
     evaluation = evaluate_policy(policy, config.evaluation_episodes, config.evaluation_seed)
     metadata["funnel_evaluation"] = evaluation

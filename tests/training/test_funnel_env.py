@@ -1,5 +1,6 @@
 """The analytic funnel: spaces, seeding, penetration geometry, rewards and episode ends."""
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -11,6 +12,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from training.funnel_env import (
     ENV_ID,
     PENALTY_TASK,
+    SHALLOW_FUNNEL,
     WIDE_FUNNEL,
     BatchedFunnelVecEnv,
     FunnelGeometry,
@@ -19,6 +21,7 @@ from training.funnel_env import (
     funnel_penetration,
     geometry_rows,
     sample_starts,
+    sample_trailing_starts,
     straight_path_blocked,
 )
 
@@ -89,8 +92,8 @@ def test_same_seed_gives_the_same_episode():
 
 
 def test_batched_env_has_the_single_env_dynamics():
-    """One batched env and the single env, seeded alike, give the same episode."""
-    single = FunnelSphereEnv()
+    """One batched env and the single env, seeded alike, give the same leading episode."""
+    single = FunnelSphereEnv(task=dataclasses.replace(FunnelTask(), trailing_fraction=0.0))
     dut = BatchedFunnelVecEnv(1, seed=4)
     np.testing.assert_array_equal(dut.reset()[0], single.reset(seed=4)[0])
     for action in np.random.default_rng(1).uniform(-1, 1, (20, 3)).astype(np.float32):
@@ -112,7 +115,9 @@ def test_batched_env_resets_finished_episodes():
         observations, _, dones, infos = dut.step(observations[:, :3] * 5)
         for done, info in zip(dones, infos, strict=True):
             assert done == ("terminal_observation" in info)
-    assert np.all(np.linalg.norm(observations[:, :3], axis=1) > FunnelTask().success_distance)
+    leading = ~dut.trailing
+    assert np.all(np.linalg.norm(observations[leading, :3], axis=1) > FunnelTask().success_distance)
+    assert not observations[dut.trailing, :3].any()
 
 
 def test_starts_are_in_the_box_and_never_deep_in_the_wall():
@@ -222,3 +227,149 @@ def test_bad_reset_options_are_rejected():
         dut.reset(options={"position": [1.0, 2.0]})
     with pytest.raises(ValueError, match="unknown reset options"):
         dut.reset(options={"speed": 1.0})
+
+
+TRAILING = dataclasses.replace(FunnelTask(), trailing_fraction=1.0)
+LEADING = dataclasses.replace(FunnelTask(), trailing_fraction=0.0)
+
+
+def test_gymnasium_env_checker_passes_with_trailing_episodes():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gymnasium_check_env(FunnelSphereEnv(task=TRAILING), skip_render_check=True)
+        sb3_check_env(FunnelSphereEnv(task=TRAILING), warn=True)
+
+
+@pytest.mark.parametrize("geometry", [WIDE_FUNNEL, SHALLOW_FUNNEL])
+def test_trailing_starts_touch_the_wall_that_moves_towards_them(geometry):
+    task = FunnelTask()
+    rows = geometry_rows(geometry, 5000)
+    dut = sample_trailing_starts(np.random.default_rng(2), 5000, rows, task)
+    depth, normal = funnel_penetration(dut.positions, dut.axes, *rows.T, R)
+    np.testing.assert_allclose(depth / R, dut.start_force, atol=1e-12)
+    assert np.all(depth > 0) and np.all(dut.start_force < task.trailing_max_start_force)
+    speed = np.linalg.norm(dut.wall_velocities, axis=1)
+    assert np.all(speed >= task.trailing_min_wall_speed)
+    assert np.all(speed <= task.trailing_max_wall_speed)
+    # The wall moves along the force it exerts, i.e. towards the sphere.
+    np.testing.assert_allclose(dut.wall_velocities, speed[:, None] * normal, atol=1e-12)
+    # Either side of the wall at even odds: the force points towards the axis inside.
+    axial = np.einsum("ij,ij->i", dut.positions, dut.axes)
+    radial = dut.positions - axial[:, None] * dut.axes
+    inside = np.einsum("ij,ij->i", normal, radial) < 0
+    assert 0.45 < inside.mean() < 0.55
+    # The contact point is uniform over the wall's area: its mean axial fraction is the
+    # area-weighted one, (Rt / 2 + flare / 3) / (Rt + flare / 2), not the uniform 1/2.
+    throat, flare = geometry.throat_radius, geometry.mouth_radius - geometry.throat_radius
+    expected = (throat / 2 + flare / 3) / (throat + flare / 2)
+    assert np.mean(axial) / geometry.length == pytest.approx(expected, abs=0.02)
+
+
+def trailing_episode(policy, seed, num_envs=50):
+    """Observations, rewards and end infos of the first trailing episodes of a batched env."""
+    dut = BatchedFunnelVecEnv(num_envs, task=TRAILING, seed=seed)
+    observations = [dut.reset()]
+    rewards, ends = [], {}
+    for _ in range(TRAILING.trailing_steps):
+        observation, reward, dones, infos = dut.step(policy(observations[-1]))
+        observations.append(observation)
+        rewards.append(reward)
+        for i in np.flatnonzero(dones):
+            ends.setdefault(i, infos[i])
+    return np.array(observations), np.array(rewards), ends
+
+
+def test_trailing_episodes_are_seeded_and_deterministic():
+    def still(observations):
+        return np.zeros((len(observations), 3))
+
+    first, second, other = (trailing_episode(still, seed) for seed in (5, 5, 6))
+    np.testing.assert_array_equal(first[0], second[0])
+    np.testing.assert_array_equal(first[1], second[1])
+    assert not np.array_equal(first[0][0], other[0][0])
+
+
+def test_holding_still_against_the_wall_goes_deep_and_yielding_does_not():
+    def still(observations):
+        return np.zeros((len(observations), 3))
+
+    observations, rewards, ends = trailing_episode(still, seed=1)
+    assert np.all(observations[..., :3] == 0.0), "a trailing sphere's target is where it is"
+    assert len(ends) == 50 and all(info["deep_penetration"] for info in ends.values())
+    assert all(info["trailing"] and not info["reached"] for info in ends.values())
+
+    # Moving with the wall (read from the env: the policy cannot see the wall's speed) keeps
+    # the start's force, for the whole episode, at the cost of the distance yielded.
+    dut = BatchedFunnelVecEnv(50, task=TRAILING, seed=1)
+    start = dut.reset()
+    wall_travel = np.linalg.norm(dut._wall_velocities, axis=1) * TRAILING.trailing_duration
+    returns = np.zeros(50)
+    for step in range(1, TRAILING.trailing_steps + 1):
+        observation, reward, dones, infos = dut.step(dut._wall_velocities.copy())
+        returns += reward
+        assert dones.all() == (step == TRAILING.trailing_steps) and dones.any() == dones.all()
+        if not dones.all():
+            np.testing.assert_allclose(observation[:, 3:], start[:, 3:], atol=1e-6)
+    assert not any(info["deep_penetration"] or info["TimeLimit.truncated"] for info in infos)
+    np.testing.assert_allclose(returns, -wall_travel, rtol=1e-5)
+    assert returns.min() > -TRAILING.deep_penetration_penalty  # yielding beats tearing
+
+
+def test_trailing_step_charges_the_step_length():
+    dut = FunnelSphereEnv(task=TRAILING)
+    observation, _ = dut.reset(seed=3)
+    assert not observation[:3].any() and np.linalg.norm(observation[3:]) > 0
+    force = observation[3:] / np.linalg.norm(observation[3:])
+    observation, reward, terminated, truncated, info = dut.step(0.5 * force)
+    assert info["trailing"] and not terminated and not truncated
+    assert not observation[:3].any()
+    assert reward == pytest.approx(-0.05, rel=1e-6)
+
+
+def test_batched_env_has_the_single_env_dynamics_in_trailing_episodes():
+    single = FunnelSphereEnv(task=TRAILING)
+    dut = BatchedFunnelVecEnv(1, task=TRAILING, seed=4)
+    np.testing.assert_array_equal(dut.reset()[0], single.reset(seed=4)[0])
+    for step in range(1, TRAILING.trailing_steps + 1):
+        action = np.random.default_rng(step).uniform(-1, 1, 3).astype(np.float32)
+        observation, reward, terminated, truncated, _ = single.step(action)
+        batched_observation, batched_reward, done, infos = dut.step(action[None])
+        assert batched_reward[0] == pytest.approx(reward, rel=1e-6)
+        assert done[0] == (terminated or truncated)
+        if done[0]:
+            assert terminated and not truncated
+            assert step == TRAILING.trailing_steps or infos[0]["deep_penetration"]
+            np.testing.assert_array_equal(infos[0]["terminal_observation"], observation)
+            break
+        np.testing.assert_array_equal(batched_observation[0], observation)
+
+
+def test_trailing_slots_are_the_trailing_fraction_and_leading_ones_are_unchanged():
+    dut = BatchedFunnelVecEnv(100, seed=0)
+    assert dut.trailing.sum() == round(FunnelTask().trailing_fraction * 100) == 25
+    # Without trailing slots the env is the leading-only funnel, draw for draw.
+    leading_only = BatchedFunnelVecEnv(100, task=LEADING, seed=0)
+    reference = np.random.default_rng(0)
+    positions, _ = sample_starts(reference, 100, geometry_rows(WIDE_FUNNEL, 100), LEADING)
+    np.testing.assert_array_equal(leading_only.reset()[:, :3], (-positions).astype(np.float32))
+
+
+def test_single_env_draws_the_episode_kind_with_the_trailing_fraction():
+    dut = FunnelSphereEnv()
+    kinds = []
+    dut.reset(seed=0)
+    for _ in range(400):
+        _, _, _, _, info = dut.step(np.zeros(3, dtype=np.float32))
+        kinds.append(info["trailing"])
+        dut.reset()
+    assert 0.2 < np.mean(kinds) < 0.3
+    assert dut.reset(options={"trailing": True})[0][:3].tolist() == [0.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match="leading episodes only"):
+        dut.reset(options={"trailing": True, "position": [0.0, 0.0, 0.3]})
+
+
+def test_task_rejects_a_wall_the_sphere_cannot_outrun():
+    with pytest.raises(ValueError, match="trailing_max_wall_speed"):
+        FunnelTask(trailing_max_wall_speed=1.5)
+    with pytest.raises(ValueError, match="trailing_fraction"):
+        FunnelTask(trailing_fraction=1.5)
