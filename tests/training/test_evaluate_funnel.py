@@ -63,6 +63,8 @@ CHECKS = (
     "success_rate",
     "deep_penetration_rate",
     "behind_wall_success_rate",
+    "zero_offset_velocity_into_force",
+    "trailing_success_rate",
 )
 
 
@@ -90,9 +92,75 @@ def test_acceptance_checks_fail_a_biased_policy(tmp_path, capsys):
         assert check["threshold"] == ACCEPTANCE[name][1]
         assert check["pass"] is False, name
     assert result["checks"]["zero_input_speed"]["value"] == pytest.approx(0.8)
+    # Some of the forces point against +x, and the drift pushes into them.
+    assert result["checks"]["zero_offset_velocity_into_force"]["value"] > 0.5
 
 
-@pytest.mark.parametrize("seed", SHIPPED_SEEDS["haptic_sphere"])
+def write_pushing_policy(directory):
+    """A canonical policy that heads for its target and, at zero offset, pushes into the force:
+    ``u1 = 2 tanh(tanh(offset . e1)) - tanh(tanh(force . e1))``, ``u2 = 0``."""
+    metadata = policy_metadata(TrainConfig(), wall_seconds=0.0)
+    arrays = {
+        "hidden_0_weight": np.zeros((32, 3), np.float32),
+        "hidden_0_bias": np.zeros(32, np.float32),
+        "hidden_1_weight": np.zeros((32, 32), np.float32),
+        "hidden_1_bias": np.zeros(32, np.float32),
+        "output_weight": np.zeros((2, 32), np.float32),
+        "output_bias": np.zeros(2, np.float32),
+    }
+    arrays["hidden_0_weight"][0, 0] = arrays["hidden_0_weight"][1, 1] = 1.0
+    arrays["hidden_1_weight"][0, 0] = arrays["hidden_1_weight"][1, 1] = 1.0
+    arrays["output_weight"][0, :2] = [2.0, -1.0]
+    np.savez(directory / "weights.npz", **arrays)
+    (directory / "policy.yaml").write_text(yaml.safe_dump(metadata))
+
+
+def test_zero_offset_checks_fail_a_policy_that_pushes_into_the_force(tmp_path, capsys):
+    write_pushing_policy(tmp_path)
+    policy = SpherePolicy.load(tmp_path)
+    force = np.array([[0.0, 0.0, 0.0, 0.0, 0.3, 0.0]])
+    assert policy.act(force)[0, 1] == pytest.approx(-np.tanh(np.tanh(0.3)))  # into the force
+    args = ["--policy", str(tmp_path), "--episodes", "100", "--checks", "--json"]
+    assert main(args) == 1
+    checks = json.loads(capsys.readouterr().out)["checks"]
+    # The symmetry checks of issue 11 cannot see it ...
+    for name in ("zero_input_speed", "median_heading_error_deg", "rotation_error"):
+        assert checks[name]["pass"], name
+    # ... the zero-offset ones do: worst at the largest force, and the wall goes deep.
+    dut = checks["zero_offset_velocity_into_force"]
+    assert dut["pass"] is False
+    assert dut["value"] == pytest.approx(np.tanh(np.tanh(1.0)), rel=1e-6)
+    assert dut["at_force"] == pytest.approx(1.0)
+    assert checks["trailing_success_rate"]["pass"] is False
+
+
+def test_a_trailing_sphere_that_holds_still_always_goes_deep(capsys):
+    directory = policy_directory("haptic_sphere")
+    assert main(["--policy", str(directory), "--episodes", "60", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["haptics_blind"]["trailing_success_rate"] == 0.0
+    assert result["haptics_blind"]["trailing_mean_yield_ratio"] is None
+
+
+# Trained before the funnel had trailing episodes: at zero offset they push into the force.
+PUSHING_INTO_FORCE = {("haptic_sphere", 0), ("haptic_sphere", 2), ("force_penalty", 2)}
+
+
+def shipped_seeds(name):
+    return [
+        pytest.param(
+            seed,
+            marks=pytest.mark.xfail(
+                (name, seed) in PUSHING_INTO_FORCE,
+                reason="pushes into the force at zero offset; retrained with trailing episodes",
+                strict=True,
+            ),
+        )
+        for seed in SHIPPED_SEEDS[name]
+    ]
+
+
+@pytest.mark.parametrize("seed", shipped_seeds("haptic_sphere"))
 def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
     directory = policy_directory("haptic_sphere", seed)
     assert main(["--policy", str(directory), "--checks", "--json"]) == 0
@@ -101,11 +169,17 @@ def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
     assert result["haptics_blind"]["behind_wall_success_rate"] < 0.5
 
 
-@pytest.mark.parametrize("seed", SHIPPED_SEEDS["force_penalty"])
+@pytest.mark.parametrize("seed", shipped_seeds("force_penalty"))
 def test_shipped_penalty_policy_meets_the_checks_that_apply(seed, capsys):
     directory = policy_directory("force_penalty", seed)
     main(["--policy", str(directory), "--checks", "--json"])
     checks = json.loads(capsys.readouterr().out)["checks"]
     assert checks["behind_wall_success_rate"]["pass"] is None  # required of the proposed only
-    for name in ("zero_input_speed", "median_heading_error_deg", "rotation_error"):
+    for name in (
+        "zero_input_speed",
+        "median_heading_error_deg",
+        "rotation_error",
+        "zero_offset_velocity_into_force",
+        "trailing_success_rate",
+    ):
         assert checks[name]["pass"], name
