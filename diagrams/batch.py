@@ -317,6 +317,7 @@ def failure_record(spec: TrialSpec, failure: str, message: str, wall_seconds: fl
         "failure": failure,
         "max_normalized_force": None,
         "max_edge_strain": None,
+        "max_jaw_strain": None,
         "sim_seconds": None,
         "wall_seconds": wall_seconds,
         "initial_condition": None,

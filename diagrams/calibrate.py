@@ -4,10 +4,14 @@
 
 prints one line `{"task", "garment", "f_max", "f_max_spread", "sites", "limit", ...}`:
 `f_max` [N] the garment's F_max from `diagrams.probe` (no controller takes part),
-`f_max_spread` [N] the lowest and highest site value, `sites` every site's value, limit
-and where it was reached, `limit` the limit that decided (`strain`, `punch_through` or
-`depth`, see `diagrams.probe`), `cache_key` and `source` (`computed`, `cache` or
-`shipped`).
+`f_max_spread` [N] the lowest and highest value of a site that tore, `sites` every site's
+value, limit and where it was reached, `limit` the limit that decided (`strain` or
+`punch_through`, see `diagrams.probe`), `sites_torn`, `no_tear_sites` and
+`no_tear_forces` [N] (sites that reached the probe's cap intact, left out of F_max),
+`max_jaw_strain` [-] (the largest strain at the pins, never a tear), `cache_key` and
+`source` (`computed`, `cache` or `shipped`). If no site tore, the probe cannot give this
+garment an F_max: the command exits with status 2 and one line saying so (`--out` still
+writes the record, `f_max` null), and trials of it need an explicit `f_max`.
 
 What is probed: the scenario's garment posed as the scenario poses it (translation and
 rotation; the tube task's random orientation is left out, so the garment hangs in its
@@ -68,7 +72,11 @@ SHIPPED_DIR = REPO_ROOT / "results" / "f_max"
 # visualizer and the numpy reference are not used; binning one sensor is a sum).
 CODE_FILES = ("systems/cloth*.py", "models/fabrics.py", "diagrams/probe.py")
 CODE_EXCLUDED = ("systems/cloth_visualizer.py", "systems/cloth_reference.py")
+# `rule` names the probe's and the tear measure's rule (2: push to tearing, the jaw-break
+# rule; 1 was the 0.2 m depth cap on all edges), so that no record of another rule is
+# reused even where the code fingerprint would not tell them apart.
 PROTOCOL = {
+    "rule": 2,
     "speed": probe.PROBE_SPEED,
     "approach_gap": probe.APPROACH_GAP,
     "max_depth": probe.MAX_DEPTH,
@@ -76,7 +84,18 @@ PROTOCOL = {
     "settle_time": probe.SETTLE_TIME,
     "punch_through_fraction": probe.PUNCH_THROUGH_FRACTION,
 }
-RECORD_FIELDS = ("task", "garment", "f_max", "f_max_spread", "limit", "sites", "cache_key")
+RECORD_FIELDS = (
+    "task",
+    "garment",
+    "f_max",
+    "f_max_spread",
+    "limit",
+    "sites",
+    "sites_torn",
+    "no_tear_sites",
+    "no_tear_forces",
+    "cache_key",
+)
 
 
 @dataclass
@@ -198,19 +217,24 @@ def cache_dir() -> Path:
 
 
 def valid_record(record, key: str) -> bool:
-    """Whether `record` is a complete probe record of `key` with a usable F_max."""
+    """Whether `record` is a complete probe record of `key` of this protocol: a usable
+    F_max decided by a tear, or none (`f_max` None) where no site tore."""
     if not isinstance(record, dict) or any(name not in record for name in RECORD_FIELDS):
         return False
-    f_max, spread = record["f_max"], record["f_max_spread"]
+    if record["cache_key"] != key:
+        return False
+    f_max, spread, limit = record["f_max"], record["f_max_spread"], record["limit"]
+    if not isinstance(record["sites"], list):
+        return False
+    if f_max is None:
+        return limit == "no_tear" and spread == []
     return (
-        record["cache_key"] == key
-        and isinstance(f_max, float | int)
+        isinstance(f_max, float | int)
         and math.isfinite(f_max)
         and f_max > 0
         and isinstance(spread, list)
         and len(spread) == 2
-        and record["limit"] in probe.LIMITS
-        and isinstance(record["sites"], list)
+        and limit in probe.TEARS
     )
 
 
@@ -280,21 +304,38 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
+class NoTearError(ScenarioError):
+    """No probe site tore the garment: it has no F_max from the probe. `record` is the
+    probe record that says so (`f_max` None, `limit` `no_tear`)."""
+
+    def __init__(self, record: dict):
+        self.record = record
+        super().__init__(
+            f"the probe test could not tear garment {record['garment']!r} (task "
+            f"{record['task']}): none of its {len(record['sites'])} sites tore within "
+            f"{probe.MAX_DEPTH} m (forces borne intact: "
+            f"{', '.join(f'{force:.3g}' for force in record['no_tear_forces'])} N), so it "
+            "has no F_max from the probe; give an explicit `f_max` [N] in the scenario"
+        )
+
+
 def probe_record(scenario: Scenario, *, use_cache: bool = True, progress=_stderr) -> dict:
     """The probe record of the scenario's garment: from the cache, from the shipped
     records, or computed (then written to the cache) with a progress message per site.
     The record has the fields of the module docstring; `source` says where it came from.
-    Raises ScenarioError where the probe test cannot run (e.g. the cloth blows up)."""
+    Raises ScenarioError where the probe test cannot run (e.g. the cloth blows up) or no
+    site tore (the record of that is cached too, so that it is not recomputed)."""
     setup = probe_setup(scenario)
     key = cache_key(setup)
     path = cache_dir() / f"{key}.json"
     if use_cache:
-        record = read_record(path, key)
+        record, source = read_record(path, key), "cache"
+        if record is None:
+            record, source = shipped_record(key), "shipped"
         if record is not None:
-            return {**record, "source": "cache"}
-        record = shipped_record(key)
-        if record is not None:
-            return {**record, "source": "shipped"}
+            if record["f_max"] is None:
+                raise NoTearError(record)
+            return {**record, "source": source}
     if progress is not None:
         progress(
             f"F_max of garment {setup.garment!r} (task {setup.task}) not cached: running the "
@@ -329,6 +370,8 @@ def probe_record(scenario: Scenario, *, use_cache: bool = True, progress=_stderr
         "physics_commit": physics_commit(),
     }
     write_record(path, record)
+    if record["f_max"] is None:
+        raise NoTearError(record)
     return {**record, "source": "computed"}
 
 
@@ -344,6 +387,14 @@ def garment_f_max(scenario: Scenario, *, progress=_stderr) -> FMax:
         return FMax(float(scenario.f_max) * scale, "override" + suffix)
     record = probe_record(scenario, progress=progress)
     return FMax(float(record["f_max"]) * scale, f"probe:{record['cache_key']}{suffix}", record)
+
+
+def write_shipped(path: Path | None, record: dict) -> None:
+    """Write `record` (without its `source`) to `path` as a shipped record, if a path."""
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        shipped = {name: value for name, value in record.items() if name != "source"}
+        path.write_text(json.dumps(shipped, indent=1) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -371,21 +422,25 @@ def main(argv: list[str] | None = None) -> int:
             use_garment_description(scenario, args.garment)
             validate_scenario(scenario)
         record = probe_record(scenario, use_cache=not args.no_cache)
+    except NoTearError as error:
+        # The record of a garment the probe cannot tear is shipped too: it says so on a
+        # fresh clone without a probe run.
+        write_shipped(args.out, error.record)
+        print(f"calibrate.py: error: {error}", file=sys.stderr)
+        return 2
     except ScenarioError as error:
         print(f"calibrate.py: error: {error}", file=sys.stderr)
         return 2
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        shipped = {name: value for name, value in record.items() if name != "source"}
-        args.out.write_text(json.dumps(shipped, indent=1) + "\n")
+    write_shipped(args.out, record)
     if args.json:
         print(json.dumps(record))
     else:
         low, high = record["f_max_spread"]
         print(
             f"{record['task']} / {record['garment']}: F_max = {record['f_max']:.3f} N "
-            f"(sites {low:.3f}-{high:.3f} N, {len(record['sites'])} sites, limit "
-            f"{record['limit']}; {record['source']}, key {record['cache_key']})"
+            f"(sites {low:.3f}-{high:.3f} N, {record['sites_torn']} sites torn, "
+            f"{record['no_tear_sites']} no_tear, limit {record['limit']}; "
+            f"{record['source']}, key {record['cache_key']})"
         )
     return 0
 

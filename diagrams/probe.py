@@ -34,11 +34,16 @@ Protocol (fixed before any garment was measured; the same for every garment):
    its surface, counting the cloth thickness, reaches the site vertex's settled
    position), the binned force [N] (Eq. 2 before the division by F_max: the magnitude of
    the summed contact forces of the vertices nearest the probe, i.e. all of them, as a
-   lone sensor would bin them) and the largest edge strain [-] anywhere in the garment.
+   lone sensor would bin them), the tear measure [-] (the largest strain of an edge
+   incident to no pinned particle, `systems.cloth.TearEdges`) and, apart, the largest
+   strain of an edge incident to a pinned particle (the jaw strain, reported only).
 4. The garment leaves its intact regime at the first step at which, whichever comes
    first:
-   - `strain`: an edge's strain (length / rest length - 1) reaches the fabric's limit
-     strain (the same rule as a trial's `torn`);
+   - `strain`: the tear measure (length / rest length - 1 of an edge at no pin) reaches
+     the fabric's limit strain (the same rule as a trial's `torn`). Edges incident to a
+     pin are left out by the jaw-break rule of textile tensile tests (ASTM D5034 grab,
+     D5035 strip, ISO 13934-1 discard breaks at the clamp, which measure the clamp, not
+     the fabric); a pin is a clamp here;
    - `punch_through`: the cloth surface passes inside the probe, i.e. some triangle comes
      within half the probe radius of its centre. The collision keeps every particle
      outside the sphere, so a probe that gets through the cloth does so between
@@ -46,17 +51,22 @@ Protocol (fixed before any garment was measured; the same for every garment):
      surface, which a real fabric does not allow without tearing.
    The site's F_max is the largest binned force up to and including that step: every
    smaller force was borne by the intact garment.
-5. If neither happens within `MAX_DEPTH` (0.2 m, about the length of an adult hand: a
-   hand-sized push), the site reports limit `depth` and its F_max is the largest force
-   the garment bore during the whole push. Real fabrics can take far more than a hand
-   exerts before they break, and a hanging garment swings or slides away before it is
-   stretched; then this lower bound of the tearing force decides, because it is the
-   conservative side: no controller is allowed a force the cloth has not been seen to
-   bear intact, and it is the largest force a hand-sized push can put on that garment.
-6. The garment's F_max is the lower median over the sites (the site value at index
-   (n - 1) // 2 of the sorted values: an actual site's value, so its deciding limit is
-   well defined; for an even count it is the more conservative middle value); the spread
-   is the lowest and highest site value. `limit` is that median site's limit.
+5. The probe pushes until the garment leaves its intact regime: F_max is the force at
+   tearing (the paper's definition), so no hand-sized depth decides. `MAX_DEPTH` (1 m) is
+   only a safety cap, longer than the edge-path distance from any probe site of the
+   shipped garments to its pins (results/f_max/README.md states them; each site's
+   `tether_length` is recorded). A site that reaches it intact (the cloth slid off the
+   probe or swung away: nothing tore) reports limit `no_tear`: it measured no tearing
+   force, so it takes no part in F_max, and the record gives the count of such sites and
+   the largest force each bore. (Until this rule, a site reaching a 0.2 m cap reported
+   that depth's largest force as a lower bound, which decided every garment, while the
+   intact garments bore more in trials.)
+6. The garment's F_max is the lower median over the sites that tore (`strain` or
+   `punch_through`: the site value at index (n - 1) // 2 of the sorted values: an actual
+   site's value, so its deciding limit is well defined; for an even count it is the more
+   conservative middle value); the spread is the lowest and highest of those. `limit` is
+   that median site's limit. Where no site tore, the garment has no F_max from the probe
+   (`f_max` None, `limit` `no_tear`), and a trial must be given one explicitly.
 
 An unstable cloth (the stepper reports it) is an error, never a result.
 """
@@ -72,16 +82,17 @@ from systems.cloth import STATUS_OK, ClothParams, ClothStepper
 from systems.force_binner import bin_contact_forces
 
 # [m/s] probe speed; [m] its surface's distance from the site vertex at the start; [m]
-# the longest push past contact (a hand-sized push); [-] body points per garment.
+# the safety cap on the push past contact (module docstring, step 5); [-] body points.
 PROBE_SPEED = 0.05
 APPROACH_GAP = 0.01
-MAX_DEPTH = 0.2
+MAX_DEPTH = 1.0
 BODY_SITES = 3
 # [s] the garment hangs this long before the first push.
 SETTLE_TIME = 2.0
 # Punch-through: the cloth surface within this fraction of the probe radius of its centre.
 PUNCH_THROUGH_FRACTION = 0.5
-LIMITS = ("strain", "punch_through", "depth")
+LIMITS = ("strain", "punch_through", "no_tear")
+TEARS = ("strain", "punch_through")
 
 
 @dataclass(frozen=True)
@@ -98,19 +109,23 @@ class ProbeSite:
 class ProbeCurve:
     """The force-displacement curve of one site and where the garment left its intact regime.
 
-    displacement, force, strain: (T,) per step [m], [N], [-] (see the module docstring,
-    step 3). limit: one of LIMITS. limit_step: index of the step that decided (the last
-    step for `depth`); limit_time [s] from the start of the push. f_max [N]: the largest
-    force up to and including limit_step. depth [m]: displacement at limit_step.
-    limit_element: the edge (two vertex indices) for `strain`, the triangle (three) for
-    `punch_through`, empty for `depth`; limit_position (3,) [m]: its centre (the probe's
-    centre for `depth`).
+    displacement, force, strain, jaw_strain: (T,) per step [m], [N], [-], [-] (see the
+    module docstring, step 3; `strain` is the tear measure). limit: one of LIMITS.
+    limit_step: index of the step that decided (the last step for `no_tear`); limit_time
+    [s] from the start of the push. f_max [N]: the largest force up to and including
+    limit_step (for `no_tear` the largest force borne, no F_max). depth [m]:
+    displacement at limit_step. limit_element: the edge (two vertex indices) for
+    `strain`, the triangle (three) for `punch_through`, empty for `no_tear`;
+    limit_position (3,) [m]: its centre (the probe's centre for `no_tear`).
+    tether_length [m]: the site vertex's tether (edge-path distance to its nearest pin
+    times 1 + limit strain; 0 without one).
     """
 
     site: ProbeSite
     displacement: np.ndarray
     force: np.ndarray
     strain: np.ndarray
+    jaw_strain: np.ndarray
     limit: str
     limit_step: int
     limit_time: float
@@ -118,6 +133,11 @@ class ProbeCurve:
     depth: float
     limit_element: list[int] = field(default_factory=list)
     limit_position: list[float] = field(default_factory=list)
+    tether_length: float = 0.0
+
+    @property
+    def tore(self) -> bool:
+        return self.limit in TEARS
 
     def force_at(self, depth: float) -> float:
         """Binned force [N] at `depth` [m] past contact (linear interpolation of the curve;
@@ -139,27 +159,38 @@ class ProbeCurve:
             "limit_element": self.limit_element,
             "limit_position": self.limit_position,
             "peak_strain": float(self.strain[: self.limit_step + 1].max()),
+            "peak_jaw_strain": float(self.jaw_strain[: self.limit_step + 1].max()),
+            "tether_length": self.tether_length,
         }
 
 
 @dataclass
 class ProbeResult:
-    """F_max [N] of a garment (lower median over sites), its spread [lowest, highest] [N],
-    the deciding `limit` (that of the median site), every site's curve, and the route
-    loops `skipped` because the probe does not fit inside them."""
+    """F_max [N] of a garment (lower median over the sites that tore; None if none did),
+    its spread [lowest, highest] [N] over those sites (empty if none), the deciding
+    `limit` (that of the median site; `no_tear` if none tore), every site's curve, and
+    the route loops `skipped` because the probe does not fit inside them."""
 
-    f_max: float
+    f_max: float | None
     f_max_spread: list[float]
     limit: str
     curves: list[ProbeCurve]
     skipped: list[str] = field(default_factory=list)
 
     def summary(self) -> dict:
+        """JSON-able; `no_tear_sites` counts the sites that reached `MAX_DEPTH` intact and
+        `no_tear_forces` [N] gives the largest force each bore (not part of F_max);
+        `max_jaw_strain` [-] the largest strain at the pins over every push."""
+        untorn = [curve for curve in self.curves if not curve.tore]
         return {
             "f_max": self.f_max,
             "f_max_spread": self.f_max_spread,
             "limit": self.limit,
             "sites": [curve.summary() for curve in self.curves],
+            "sites_torn": len(self.curves) - len(untorn),
+            "no_tear_sites": len(untorn),
+            "no_tear_forces": [curve.f_max for curve in untorn],
+            "max_jaw_strain": max(float(curve.jaw_strain.max()) for curve in self.curves),
             "skipped_sites": self.skipped,
         }
 
@@ -302,7 +333,8 @@ def probe_site(
 ) -> ProbeCurve:
     """Push the probe into one site from the `settled` (positions, velocities) (N, 3) state
     of `stepper` (its state is overwritten) until the garment leaves its intact regime or
-    `max_depth` [m] past contact (module docstring, steps 3-5)."""
+    `max_depth` [m] past contact (module docstring, steps 3-5; the tear measure and the
+    jaw strain are those of `stepper.tear_edges`)."""
     positions, velocities = settled
     params = stepper.params
     dt = params.time_step
@@ -313,12 +345,13 @@ def probe_site(
     stepper.contact_forces = np.zeros_like(positions)
     stepper.status = STATUS_OK
     stepper.place_capsules(_sphere(start, radius))
-    topology = stepper.topology
-    edge_i, edge_j, rest = topology.stretch_i, topology.stretch_j, topology.stretch_rest
-    reach = radius + 2.0 * float(rest.max())
+    topology, edges = stepper.topology, stepper.tear_edges
+    edge_i, edge_j, rest = edges.fabric_i, edges.fabric_j, edges.fabric_rest
+    reach = radius + 2.0 * float(topology.stretch_rest.max())
     steps = math.ceil((APPROACH_GAP + max_depth) / (speed * dt) - 1e-9)
-    displacement, force, strain = np.zeros(steps), np.zeros(steps), np.zeros(steps)
-    limit, element, where = "depth", [], []
+    displacement, force = np.zeros(steps), np.zeros(steps)
+    strain, jaw_strain = np.full(steps, -1.0), np.full(steps, -1.0)
+    limit, element, where = "no_tear", [], []
     for step in range(steps):
         travel = speed * dt * (step + 1)
         centre = start + travel * direction
@@ -326,11 +359,13 @@ def probe_site(
             raise RuntimeError(f"probe at {site.name}: the cloth became unstable")
         x = stepper.positions
         binned = bin_contact_forces(x, stepper.contact_forces, centre[None, :])
-        edge_strain = np.linalg.norm(x[edge_i] - x[edge_j], axis=1) / rest - 1.0
-        worst = int(np.argmax(edge_strain))
         displacement[step] = travel - APPROACH_GAP
         force[step] = float(np.linalg.norm(binned[0]))
-        strain[step] = edge_strain[worst]
+        jaw_strain[step] = edges.jaw_strain(x)
+        if len(rest):  # a mesh whose every edge is at a pin has no tear measure
+            edge_strain = np.linalg.norm(x[edge_i] - x[edge_j], axis=1) / rest - 1.0
+            worst = int(np.argmax(edge_strain))
+            strain[step] = edge_strain[worst]
         if strain[step] >= limit_strain:
             limit, element = "strain", [int(edge_i[worst]), int(edge_j[worst])]
             where = (0.5 * (x[edge_i[worst]] + x[edge_j[worst]])).tolist()
@@ -346,11 +381,13 @@ def probe_site(
     else:
         where = centre.tolist()
     last = step
+    tethered = np.flatnonzero(topology.tether_particle == site.vertex)
     return ProbeCurve(
         site=site,
         displacement=displacement[: last + 1],
         force=force[: last + 1],
         strain=strain[: last + 1],
+        jaw_strain=jaw_strain[: last + 1],
         limit=limit,
         limit_step=last,
         limit_time=dt * (last + 1),
@@ -358,6 +395,7 @@ def probe_site(
         depth=float(displacement[last]),
         limit_element=element,
         limit_position=[float(v) for v in where],
+        tether_length=float(topology.tether_length[tethered[0]]) if len(tethered) else 0.0,
     )
 
 
@@ -440,12 +478,21 @@ def probe_garment(
                 speed=speed,
             )
         )
-    values = [curve.f_max for curve in curves]
+    return garment_result(curves, skipped)
+
+
+def garment_result(curves: list[ProbeCurve], skipped: list[str]) -> ProbeResult:
+    """The garment's F_max from its sites' curves (module docstring, step 6): the sites
+    that tore decide, those that reached the cap intact (`no_tear`) are only reported."""
+    torn = [curve for curve in curves if curve.tore]
+    if not torn:
+        return ProbeResult(None, [], "no_tear", curves, skipped)
+    values = [curve.f_max for curve in torn]
     median = lower_median(values)
     return ProbeResult(
         f_max=values[median],
         f_max_spread=[min(values), max(values)],
-        limit=curves[median].limit,
+        limit=torn[median].limit,
         curves=curves,
         skipped=skipped,
     )

@@ -40,7 +40,9 @@ class TrialResult:
     success; time_to_completion [s] from the start of control (success only) or None;
     failure: `torn`, `overforce`, `stalled`, `timeout`, `unstable`, `error` or None;
     max_normalized_force [-]: the largest sensed force / F_max during control;
-    max_edge_strain [-]: the largest edge strain during control;
+    max_edge_strain [-]: the largest tear measure during control (edges incident to no
+    pinned particle); max_jaw_strain [-]: the largest strain of an edge at a pin during
+    control (reported, never a tear);
     f_max [N]: the F_max the trial used; f_max_source: `probe:<cache key>` (the garment's
     probe test, `diagrams.calibrate`) or `override` (the scenario's explicit `f_max`);
     max_sensed_force, max_raw_force [N]: the largest sensed and per-step binned (before
@@ -74,6 +76,7 @@ class TrialResult:
     max_sensed_force: float = 0.0
     max_raw_force: float = 0.0
     time_above_f_max: float = 0.0
+    max_jaw_strain: float = 0.0
     first_overforce: dict | None = None
     failure_detail: dict | None = None
     initial_condition: dict = field(default_factory=dict)
@@ -186,6 +189,7 @@ def run_trial(
         max_sensed_force=float(outcome.max_sensed_force) * f_max.value,
         max_raw_force=float(outcome.max_raw_force) * f_max.value,
         time_above_f_max=float(outcome.time_above_f_max),
+        max_jaw_strain=float(outcome.max_jaw_strain),
         first_overforce=(
             None
             if outcome.first_overforce is None

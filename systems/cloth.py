@@ -125,6 +125,50 @@ def make_topology(
     return _TOPOLOGY_CACHE[digest]
 
 
+@dataclass(frozen=True)
+class TearEdges:
+    """The mesh edges split by the jaw-break rule, which decides what `torn` measures.
+
+    Tear measure: the largest strain `length / rest_length - 1` [-] of the `fabric` edges,
+    those incident to no pinned particle. The `jaw` edges (incident to a pinned particle)
+    are reported apart and never decide a tear. Criterion: textile tensile standards
+    (ASTM D5034 grab and D5035 strip tests, ISO 13934-1) discard "jaw breaks", breaks at
+    or within about 5 mm of the clamp, because they measure the clamp and not the fabric;
+    a pin of this simulator is a clamp (a point load on one particle), so the strain of
+    its edges grows with mesh refinement and substeps and is not the fabric's.
+
+    Attributes: fabric_i, fabric_j, fabric_rest (E_f,) and jaw_i, jaw_j, jaw_rest (E_j,):
+    vertex indices and rest lengths [m], taken from the topology's stretch edges.
+    """
+
+    fabric_i: np.ndarray
+    fabric_j: np.ndarray
+    fabric_rest: np.ndarray
+    jaw_i: np.ndarray
+    jaw_j: np.ndarray
+    jaw_rest: np.ndarray
+
+    @classmethod
+    def of(cls, topology: ClothTopology) -> "TearEdges":
+        i, j, rest = topology.stretch_i, topology.stretch_j, topology.stretch_rest
+        jaw = np.isin(i, topology.pinned_indices) | np.isin(j, topology.pinned_indices)
+        parts = [np.ascontiguousarray(a[mask]) for mask in (~jaw, jaw) for a in (i, j, rest)]
+        return cls(*parts)
+
+    @property
+    def fabric_edges(self) -> np.ndarray:
+        """(E_f, 2) the vertex pairs of the fabric edges."""
+        return np.column_stack([self.fabric_i, self.fabric_j])
+
+    def fabric_strain(self, positions: np.ndarray) -> float:
+        """The tear measure [-] of positions (N, 3) [m]; -1 without fabric edges."""
+        return max_edge_strain(positions, self.fabric_i, self.fabric_j, self.fabric_rest)
+
+    def jaw_strain(self, positions: np.ndarray) -> float:
+        """Largest strain [-] of the jaw edges; -1 without pins."""
+        return max_edge_strain(positions, self.jaw_i, self.jaw_j, self.jaw_rest)
+
+
 def capsule_rows(capsules: np.ndarray, num_capsules: int) -> np.ndarray:
     """Capsules as a (K, 7) float64 array from a flat 7K vector or a (K, 7) array."""
     rows = np.asarray(capsules, dtype=np.float64)
@@ -252,6 +296,7 @@ class ClothStepper:
         self.params = params
         self.backend = backend
         self.topology = make_topology(vertices, faces, pinned_indices, params)
+        self.tear_edges = TearEdges.of(self.topology)
         self._constraints = prepare_constraints(self.topology, params)
         self.positions = self.topology.rest_positions.copy()
         self.velocities = np.zeros_like(self.positions)
@@ -308,11 +353,13 @@ class ClothStepper:
         return self.status
 
     def max_edge_strain(self) -> float:
-        """Largest edge strain `length / rest_length - 1` [-] now."""
-        topology = self.topology
-        return max_edge_strain(
-            self.positions, topology.stretch_i, topology.stretch_j, topology.stretch_rest
-        )
+        """The tear measure now: the largest strain [-] of an edge incident to no pinned
+        particle (`TearEdges`)."""
+        return self.tear_edges.fabric_strain(self.positions)
+
+    def max_jaw_strain(self) -> float:
+        """The largest strain [-] of an edge incident to a pinned particle now."""
+        return self.tear_edges.jaw_strain(self.positions)
 
 
 class ClothSimulator(LeafSystem):
@@ -333,7 +380,10 @@ class ClothSimulator(LeafSystem):
         contact_forces (3N) [N]: force the capsules exerted on each particle, averaged over
             the last step (sum over substeps of mass * collision correction / substep, over
             the step; normal and friction parts; see `systems.cloth_kernels`).
-        max_edge_strain (1) [-]: largest `length / rest_length - 1` of any mesh edge.
+        max_edge_strain (1) [-]: the tear measure, the largest `length / rest_length - 1`
+            of a mesh edge incident to no pinned particle (the jaw-break rule, `TearEdges`).
+        max_jaw_strain (1) [-]: the largest strain of an edge incident to a pinned
+            particle (reported, never a tear).
         cloth_status (1): 0 ok, 1 unstable (capsules or state non-finite, or a particle
             faster than `params.max_speed`); once unstable the state stays frozen.
 
@@ -355,6 +405,7 @@ class ClothSimulator(LeafSystem):
         self._params = params
         self._num_capsules = int(num_capsules)
         self._topology = make_topology(vertices, faces, pinned_indices, params)
+        self._tear_edges = TearEdges.of(self._topology)
         self._constraints = prepare_constraints(self._topology, params)
         rest = self._topology.rest_positions
         size = rest.size
@@ -383,11 +434,21 @@ class ClothSimulator(LeafSystem):
             calc=self._calc_max_edge_strain,
             prerequisites_of_calc={self.discrete_state_ticket(self._positions_index)},
         )
+        self._jaw_strain_port = self.DeclareVectorOutputPort(
+            name="max_jaw_strain",
+            size=1,
+            calc=self._calc_max_jaw_strain,
+            prerequisites_of_calc={self.discrete_state_ticket(self._positions_index)},
+        )
         self._status_port = self.DeclareStateOutputPort("cloth_status", self._status_index)
 
     @property
     def topology(self) -> ClothTopology:
         return self._topology
+
+    @property
+    def tear_edges(self) -> TearEdges:
+        return self._tear_edges
 
     def get_capsules_input_port(self):
         return self._capsules_port
@@ -403,6 +464,9 @@ class ClothSimulator(LeafSystem):
 
     def get_max_edge_strain_output_port(self):
         return self._strain_port
+
+    def get_max_jaw_strain_output_port(self):
+        return self._jaw_strain_port
 
     def get_cloth_status_output_port(self):
         return self._status_port
@@ -443,13 +507,12 @@ class ClothSimulator(LeafSystem):
         )
         discrete_state.get_mutable_vector(self._status_index).SetAtIndex(0, result.status)
 
-    def _calc_max_edge_strain(self, context, output: BasicVector):
+    def _positions(self, context) -> np.ndarray:
         positions = context.get_discrete_state(self._positions_index).value()
-        topology = self._topology
-        strain = max_edge_strain(
-            positions.reshape(topology.rest_positions.shape),
-            topology.stretch_i,
-            topology.stretch_j,
-            topology.stretch_rest,
-        )
-        output.SetAtIndex(0, strain)
+        return positions.reshape(self._topology.rest_positions.shape)
+
+    def _calc_max_edge_strain(self, context, output: BasicVector):
+        output.SetAtIndex(0, self._tear_edges.fabric_strain(self._positions(context)))
+
+    def _calc_max_jaw_strain(self, context, output: BasicVector):
+        output.SetAtIndex(0, self._tear_edges.jaw_strain(self._positions(context)))

@@ -5,8 +5,9 @@ route, i.e. crosses the loop's plane within one mean loop radius of its centre
 (`systems.loop_crossing`). Failures (the rules are in docs/architecture.md, "Tearing and
 force limits"):
 
-- `torn`: an edge's strain exceeds `strain_limit` (the fabric's limit strain), a
-  physical event of the cloth;
+- `torn`: the tear measure (the largest strain of an edge incident to no pinned
+  particle: the jaw-break rule, `systems.cloth.TearEdges`) exceeds `strain_limit` (the
+  fabric's limit strain), a physical event of the cloth;
 - `overforce`: a sensor's *sensed* force exceeds F_max (normalized magnitude above
   `force_limit`), when `overforce_ends_trial` (the paper: "any cloth navigation
   controller's first priority should be to respect force limits"); otherwise the
@@ -17,7 +18,8 @@ force limits"):
 - `unstable`: the cloth simulator reports a blow-up.
 
 Every trial also records its force numbers (largest sensed and raw per-step forces, time
-spent above F_max, the first over-force), its largest edge strain and, for a failure, what
+spent above F_max, the first over-force), its largest tear-measure strain and, apart, its
+largest strain at the pins (`max_jaw_strain`, never a tear) and, for a failure, what
 failed where: the step and time, the edge (two vertex indices) or sensor, and the world
 position.
 """
@@ -62,6 +64,7 @@ MonitorState = namedview(
         "anchor_z",
         "excursion",
         "max_strain",
+        "max_jaw",
         "max_sensed",
         "max_raw",
         "time_above",
@@ -109,8 +112,9 @@ class TrialOutcome:
     `time_above_f_max` [s]: control time with a sensed force above F_max;
     `first_overforce`: the first sensed force above F_max (a FailureDetail labelled
     `overforce`, whether or not it ended the trial) or None; `max_edge_strain` [-]:
-    largest edge strain seen during control; `failure_detail`: the failure's
-    FailureDetail or None."""
+    largest tear measure (edges incident to no pin) seen during control;
+    `max_jaw_strain` [-]: largest strain of an edge incident to a pin during control
+    (reported, never a tear); `failure_detail`: the failure's FailureDetail or None."""
 
     decided: bool = False
     success: bool = False
@@ -121,6 +125,7 @@ class TrialOutcome:
     time_above_f_max: float = 0.0
     first_overforce: FailureDetail | None = None
     max_edge_strain: float = 0.0
+    max_jaw_strain: float = 0.0
     failure_detail: FailureDetail | None = field(default=None)
 
 
@@ -129,14 +134,17 @@ class TrialMonitor(LeafSystem):
 
     Input ports: `sensor_positions` (3S) [m] (row 0 = end effector), `haptic_forces`
     (3S) [-] (the raw binned f / F_max), `sensed_forces` (3S) [-] (what the sensors
-    report, `HapticSensorModel`), `vertex_positions` (3N) [m], `max_edge_strain` (1) [-],
-    `cloth_status` (1) (0 ok, non-zero unstable).
+    report, `HapticSensorModel`), `vertex_positions` (3N) [m], `max_edge_strain` (1) [-]
+    (the cloth's tear measure: edges incident to no pinned particle), `max_jaw_strain`
+    (1) [-] (edges incident to a pinned particle, only recorded), `cloth_status` (1) (0
+    ok, non-zero unstable).
     Output port `trial_outcome`: an AbstractValue holding a `TrialOutcome`.
 
     Every `time_step` [s] until decided: `unstable` at any time; during control, i.e.
     from `control_start_time` [s] for `control_duration` [s]: `torn` if
     `max_edge_strain` exceeds `strain_limit` [-] (edge length / rest length - 1; the edge
-    is found among `edges` (E, 2) with `rest_lengths` (E,) [m], when given); an over-force
+    is found among `edges` (E, 2) with `rest_lengths` (E,) [m], when given: the edges of
+    the tear measure, `TearEdges.fabric_edges`); an over-force
     when a sensed force magnitude exceeds `force_limit` [-] (1 = F_max), which ends the
     trial as `overforce` if `overforce_ends_trial`; success when the end effector's step
     since the previous update crosses the plane fitted to `last_loop` (vertex indices),
@@ -212,6 +220,7 @@ class TrialMonitor(LeafSystem):
             name="vertex_positions", size=3 * num_vertices
         )
         self._max_edge_strain_port = self.DeclareVectorInputPort(name="max_edge_strain", size=1)
+        self._max_jaw_strain_port = self.DeclareVectorInputPort(name="max_jaw_strain", size=1)
         self._cloth_status_port = self.DeclareVectorInputPort(name="cloth_status", size=1)
         initial = MonitorState(np.zeros(len(MonitorState.get_fields())))
         initial.overforce_time = -1.0
@@ -240,6 +249,9 @@ class TrialMonitor(LeafSystem):
 
     def get_max_edge_strain_input_port(self):
         return self._max_edge_strain_port
+
+    def get_max_jaw_strain_input_port(self):
+        return self._max_jaw_strain_port
 
     def get_cloth_status_input_port(self):
         return self._cloth_status_port
@@ -291,6 +303,7 @@ class TrialMonitor(LeafSystem):
             time_above_f_max=float(state.time_above),
             first_overforce=first_overforce,
             max_edge_strain=float(state.max_strain),
+            max_jaw_strain=float(state.max_jaw),
             failure_detail=detail,
         )
 
@@ -356,6 +369,7 @@ class TrialMonitor(LeafSystem):
                 state.overforce_value = sensed[loudest]
         strain = self._max_edge_strain_port.Eval(context)[0]
         state.max_strain = max(state.max_strain, strain)
+        state.max_jaw = max(state.max_jaw, self._max_jaw_strain_port.Eval(context)[0])
         vertices = self._vertex_positions_port.Eval(context).reshape(-1, 3)
         loop_points = vertices[self._last_loop]
         before = (

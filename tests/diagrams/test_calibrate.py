@@ -10,13 +10,17 @@ from diagrams.calibrate import cache_dir, cache_key, garment_f_max, probe_record
 from diagrams.scenarios import ScenarioError, load_scenario, use_garment_description
 from models.garments import make_tube
 
-# A coarse tube (about 200 vertices): a probe test of a second or two.
-SMALL_TUBE = "garment: {resolution: 16}"
+# A coarse tube (about 200 vertices): a probe test of a few seconds. At its fabric's
+# limit strain (1/6) the probe tears it at no site (it slides off the probe); at a limit
+# strain of 0.05 two of its three sites tear by strain.
+COARSE_TUBE = "garment: {resolution: 16}"
+TEARING = "strain_limit: 0.05"
+SMALL_TUBE = COARSE_TUBE + "\n" + TEARING
 SHORT = "timing: {settle: 0.1, interpolation: 0.1, control: 0.3}"
 
 
-def small_tube_scenario(extra: str = ""):
-    return load_scenario("tube", scenario_text=SMALL_TUBE + "\n" + extra)
+def small_tube_scenario(extra: str = "", tearing: str = TEARING):
+    return load_scenario("tube", scenario_text="\n".join([COARSE_TUBE, tearing, extra]))
 
 
 def write_tube_description(directory, name="my_tube", radius=0.1):
@@ -61,7 +65,7 @@ def test_the_key_follows_what_the_probe_depends_on_and_nothing_else():
     assert cache_key(probe_setup(small_tube_scenario(SHORT))) == base  # trial timing
     assert cache_key(probe_setup(small_tube_scenario("seed: 9"))) == base  # orientation draw
     assert cache_key(probe_setup(small_tube_scenario("cloth: {friction: 0.5}"))) != base
-    assert cache_key(probe_setup(small_tube_scenario("strain_limit: 0.3"))) != base
+    assert cache_key(probe_setup(small_tube_scenario(tearing="strain_limit: 0.3"))) != base
     assert cache_key(probe_setup(small_tube_scenario("garment: {resolution: 18}"))) != base
 
 
@@ -81,25 +85,29 @@ def test_a_scale_on_f_max_multiplies_it_names_itself_and_keeps_the_probe_key():
 
 def test_a_garment_description_gets_its_own_f_max(tmp_path, capsys):
     path = write_tube_description(tmp_path)
-    code = calibrate.main(["--task", "tube", "--garment", str(path), "--json"])
+    code = calibrate.main(
+        ["--task", "tube", "--garment", str(path), "--scenario_text", TEARING, "--json"]
+    )
     assert code == 0
     record = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert record["garment"] == "my_tube" and record["task"] == "tube"
-    assert record["f_max"] > 0 and record["limit"] in ("strain", "punch_through", "depth")
+    assert record["f_max"] > 0 and record["limit"] in ("strain", "punch_through")
     low, high = record["f_max_spread"]
     assert low <= record["f_max"] <= high
     assert len(record["sites"]) >= 2
-    scenario = load_scenario("tube")
+    scenario = load_scenario("tube", scenario_text=TEARING)
     use_garment_description(scenario, path)
     assert cache_key(probe_setup(scenario)) == record["cache_key"]
-    assert record["cache_key"] != cache_key(probe_setup(load_scenario("tube")))
+    assert record["cache_key"] != cache_key(
+        probe_setup(load_scenario("tube", scenario_text=TEARING))
+    )
 
 
 def test_a_trial_of_a_garment_description_records_its_own_f_max(tmp_path, capsys):
     from diagrams.trial import run_trial
 
     path = write_tube_description(tmp_path, "other_tube", radius=0.11)
-    scenario = load_scenario("tube", scenario_text=SHORT, controller="linear")
+    scenario = load_scenario("tube", scenario_text=SHORT + "\n" + TEARING, controller="linear")
     use_garment_description(scenario, path)
     result = run_trial(scenario).to_dict()
     record = probe_record(scenario, progress=None)
@@ -125,6 +133,39 @@ def test_calibrate_prints_a_readable_line_and_writes_a_shippable_record(capsys, 
     record = json.loads(out.read_text())
     assert "source" not in record
     assert calibrate.valid_record(record, cache_key(probe_setup(small_tube_scenario())))
+
+
+def test_a_garment_no_probe_site_tears_exits_2_with_one_line_and_needs_an_explicit_f_max(
+    capsys, tmp_path
+):
+    out = tmp_path / "tube.json"
+    code = calibrate.main(["--task", "tube", "--scenario_text", COARSE_TUBE, "--out", str(out)])
+    assert code == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert error.startswith("calibrate.py: error: the probe test could not tear garment")
+    assert "explicit `f_max`" in error
+    record = json.loads(out.read_text())  # shipped, so a fresh clone need not probe it
+    assert (record["f_max"], record["limit"], record["f_max_spread"]) == (None, "no_tear", [])
+    assert record["sites_torn"] == 0 and record["no_tear_sites"] == len(record["sites"]) > 0
+    assert all(site["limit"] == "no_tear" for site in record["sites"])
+    assert len(record["no_tear_forces"]) == record["no_tear_sites"]
+    scenario = small_tube_scenario(tearing="")
+    with pytest.raises(calibrate.NoTearError, match="could not tear"):
+        garment_f_max(scenario, progress=None)  # from the cache, at once
+    explicit = garment_f_max(small_tube_scenario("f_max: 2.0", tearing=""))
+    assert (explicit.value, explicit.source) == (2.0, "override")
+
+
+def test_a_record_of_another_rule_is_never_reused(monkeypatch):
+    scenario = small_tube_scenario()
+    record = probe_record(scenario, progress=None)
+    path = cache_dir() / f"{record['cache_key']}.json"
+    # A record of the earlier rule, whose median site was decided by the depth cap.
+    path.write_text(json.dumps({**record, "limit": "depth"}))
+    with pytest.warns(UserWarning, match="valid record"):
+        assert probe_record(scenario, progress=None)["source"] == "computed"
+    monkeypatch.setitem(calibrate.PROTOCOL, "rule", 1)
+    assert cache_key(probe_setup(scenario)) != record["cache_key"]
 
 
 def test_calibration_of_an_unknown_task_exits_2(capsys):

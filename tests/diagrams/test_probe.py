@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from diagrams.probe import (
+    ProbeCurve,
     ProbeSite,
     choose_sites,
+    garment_result,
     lower_median,
     nearest_triangle,
     probe_garment,
@@ -93,11 +95,10 @@ def test_force_grows_with_depth_and_the_patch_bears_it_until_its_limit():
 
 
 def test_a_low_limit_strain_decides_by_strain_at_the_stretched_edge():
-    vertices, faces, top, bottom = hanging_sheet(9, 9, 0.03)
+    # Clamped all round, the patch cannot slide off the probe (a hanging sheet does).
+    vertices, faces, border = clamped_patch(9, 0.03)
     params = ClothParams(self_collision=False)
-    result = probe_garment(
-        vertices, faces, top, params, {"hem": bottom}, ["hem"], 0.03, 0.02, body_sites=1
-    )
+    result = probe_garment(vertices, faces, border, params, {}, [], 0.03, 0.02, body_sites=1)
     assert result.limit == "strain"
     for curve in result.curves:
         assert curve.limit == "strain"
@@ -105,6 +106,57 @@ def test_a_low_limit_strain_decides_by_strain_at_the_stretched_edge():
         assert np.all(curve.strain[: curve.limit_step] < 0.02)
         i, j = curve.limit_element
         assert np.allclose(curve.limit_position, 0.5 * (vertices[i] + vertices[j]), atol=0.3)
+        assert i not in border and j not in border, "an edge at a pin never decides"
+
+
+def test_a_site_that_reaches_the_cap_intact_reports_no_tear_and_the_garment_no_f_max():
+    vertices, faces, top, bottom = hanging_sheet(7, 7, 0.04)
+    params = ClothParams(self_collision=False)
+    result = probe_garment(
+        vertices, faces, top, params, {"hem": bottom}, ["hem"], 0.03, 5.0, max_depth=0.02
+    )
+    assert [curve.limit for curve in result.curves] == ["no_tear"] * len(result.curves)
+    assert result.f_max is None and result.f_max_spread == [] and result.limit == "no_tear"
+    summary = result.summary()
+    assert summary["sites_torn"] == 0 and summary["no_tear_sites"] == len(result.curves)
+    assert summary["no_tear_forces"] == [curve.f_max for curve in result.curves]
+    for curve in result.curves:
+        # Pushed to the cap: the last step is at the cap's depth.
+        assert curve.depth == pytest.approx(0.02, abs=1e-3)
+        assert curve.limit_element == []
+
+
+def synthetic_curve(name: str, limit: str, f_max: float) -> ProbeCurve:
+    steps = np.arange(3)
+    return ProbeCurve(
+        site=ProbeSite(name, 0, (0.0, 0.0, 1.0)),
+        displacement=0.01 * steps,
+        force=f_max * steps / 2,
+        strain=0.01 * steps,
+        jaw_strain=0.02 * steps,
+        limit=limit,
+        limit_step=2,
+        limit_time=0.03,
+        f_max=f_max,
+        depth=0.02,
+    )
+
+
+def test_sites_that_did_not_tear_take_no_part_in_f_max_and_are_reported():
+    curves = [
+        synthetic_curve("loop:a", "strain", 1.0),
+        synthetic_curve("body:0", "no_tear", 9.0),
+        synthetic_curve("body:1", "punch_through", 3.0),
+        synthetic_curve("body:2", "no_tear", 0.5),
+        synthetic_curve("body:3", "strain", 2.0),
+    ]
+    dut = garment_result(curves, [])
+    # The lower median of the torn sites' 1, 2, 3 N, whatever the untorn ones bore.
+    assert (dut.f_max, dut.f_max_spread, dut.limit) == (2.0, [1.0, 3.0], "strain")
+    summary = dut.summary()
+    assert (summary["sites_torn"], summary["no_tear_sites"]) == (3, 2)
+    assert summary["no_tear_forces"] == [9.0, 0.5]
+    assert summary["max_jaw_strain"] == pytest.approx(0.04)
 
 
 def test_a_probe_through_a_pinned_particle_punches_through_its_triangles():
@@ -164,13 +216,17 @@ def centre_f_max(columns: int, spacing: float) -> float:
     settle(stepper, 0.5, np.array([50.0, 50.0, 50.0]))
     settled = (stepper.positions.copy(), stepper.velocities.copy())
     centre = int(np.argmin(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))
-    site = ProbeSite("body:0", centre, (0.0, 0.0, -1.0))
-    return probe_site(stepper, settled, faces, site, 0.03, params.material.limit_strain).f_max
+    # The patch lies in the x-z plane: pressed along its normal.
+    site = ProbeSite("body:0", centre, (0.0, 1.0, 0.0))
+    curve = probe_site(stepper, settled, faces, site, 0.03, params.material.limit_strain)
+    assert curve.limit == "strain"
+    return curve.f_max
 
 
 @pytest.mark.xfail(
     reason="the cloth's probe force still depends on the mesh at the chosen 40 substeps: "
-    "the knit patch reads 0.45 N at 3 cm and 2.26 N at 1.5 cm (b972975)",
+    "the knit patch tears (strain, away from the pins) at 6.5 and 6.2 cm past contact but "
+    "at 2.79 N at 3 cm and 2.23 N at 1.5 cm (-20%)",
     strict=False,
 )
 def test_same_fabric_gives_the_same_f_max_at_two_resolutions():

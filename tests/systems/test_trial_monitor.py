@@ -39,7 +39,7 @@ class Trial:
         self.context = self.simulator.get_mutable_context()
         self.set(hand=[0, 0, -0.3])
 
-    def set(self, hand, forces=None, strain=0.05, status=0.0, raw=None, vertices=None):
+    def set(self, hand, forces=None, strain=0.05, status=0.0, raw=None, vertices=None, jaw=0.05):
         """`forces` are the sensed forces (the raw ones too unless `raw` is given)."""
         dut, context = self.dut, self.context
         sensors = np.vstack([hand, [0, 0, -0.6]])
@@ -52,6 +52,7 @@ class Trial:
         dut.get_sensed_forces_input_port().FixValue(context, forces.ravel())
         dut.get_vertex_positions_input_port().FixValue(context, self.vertices.ravel())
         dut.get_max_edge_strain_input_port().FixValue(context, [strain])
+        dut.get_max_jaw_strain_input_port().FixValue(context, [jaw])
         dut.get_cloth_status_input_port().FixValue(context, [status])
 
     def run(self, until):
@@ -224,6 +225,15 @@ def test_max_strain_is_recorded():
     trial.set(hand=[0, 0, -0.3], strain=0.1)
     outcome, _ = trial.run(CONTROL_START + 0.4)
     assert outcome.max_edge_strain == pytest.approx(0.4)
+
+
+def test_strain_at_the_pins_is_recorded_and_never_tears():
+    trial = Trial(strain_limit=0.5)
+    trial.set(hand=[0, 0, -0.3], strain=0.2, jaw=3.0)
+    outcome, _ = trial.run(CONTROL_START + 0.05)
+    assert not outcome.decided
+    assert outcome.max_jaw_strain == pytest.approx(3.0)
+    assert outcome.max_edge_strain == pytest.approx(0.2)
 
 
 def test_unstable_at_any_time():
