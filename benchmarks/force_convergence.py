@@ -9,17 +9,17 @@ constraint sweep per substep (`iterations` 1: the solver has no other iteration 
 
 - `f_max` [N]: the probe test of `diagrams/probe.py` (its protocol: a sphere of radius
   `PROBE_RADIUS` pushed slowly into each route loop and body site of the settled garment
-  until an edge reaches the fabric's limit strain, the probe punches through or 0.2 m),
-  on the garment hung as the arm scene hangs it; with `f_max_limit` (which limit decided)
-  and `f_max_spread` [N];
+  until the tear measure, the strain of the edges at no pin, reaches the fabric's limit
+  strain or the probe punches through, at most 1 m), on the garment hung as the arm
+  scene hangs it; with `f_max_limit` (which limit decided), `f_max_spread` [N] and
+  `sites_torn` / `no_tear_sites`; null (limit `no_tear`) where no site tore;
 - `peak_arm_force` [N]: the `cloth_step.py` scene (an arm of three capsules pushing at
   0.3 m/s into the garment for `--seconds`), after the garment settled for 2 s as in a
   trial (from its rest shape, the first drop stretches a garment more than any push
   would), the largest total force the arm exerted on the cloth in a step while the
-  garment was intact (`arm_torn_at` [s] into the push: when an edge reached the limit
-  strain, null if none did); `normalized_peak = peak_arm_force / f_max` (null where
-  f_max is 0: the settled garment already at its limit strain), what the policy and the
-  force rule see;
+  garment was intact (`arm_torn_at` [s] into the push: when the tear measure reached the
+  limit strain, null if it did not); `normalized_peak = peak_arm_force / f_max` (null
+  where there is no f_max), what the policy and the force rule see;
 - with `--patches`, per fabric (`garment: "patch"`): a 0.3 m square patch clamped at its
   border (2 cm edges, or 1 cm halved), settled for 1.5 s, indented at its centre from
   above by a sphere of 2 cm radius at 0.05 m/s: `patch_force` [N] at 1, 2 and 4 cm past
@@ -92,8 +92,9 @@ DEFAULT_GARMENTS = ("tshirt", "tshirt_m", "shorts", "jacket", "tube")
 def peak_arm_force(garment, params: ClothParams, seconds: float) -> tuple[float, float | None]:
     """Largest total arm force [N] in a step of the arm scene, pushed after the garment
     settled for `ARM_SETTLE` (the trials' settling phase) with the arm out of reach, while
-    the garment is intact (every edge below the fabric's limit strain); and the time [s]
-    into the push at which an edge reached it (None if none did within `seconds`). Once
+    the garment is intact (the tear measure, `ClothStepper.max_edge_strain`, below the
+    fabric's limit strain); and the time [s] into the push at which it reached it (None
+    if it did not within `seconds`). Once
     torn, the tethers hold the garment at its limit strain as a hard constraint and the
     force is the solver's correction, not a property of the fabric."""
     limit = fabrics.fabric(params.fabric).limit_strain
@@ -163,6 +164,7 @@ def measure_garment(name: str, substeps: int, resolution: str, seconds: float) -
         limit,
     )
     peak, torn = peak_arm_force(garment, params, seconds)
+    summary = probe.summary()
     return {
         "benchmark": "force_convergence",
         "garment": name,
@@ -171,11 +173,14 @@ def measure_garment(name: str, substeps: int, resolution: str, seconds: float) -
         "iterations": 1,
         "resolution": resolution,
         "vertices": int(garment.vertices.shape[0]),
-        "f_max": round(probe.f_max, 4),
+        "f_max": None if probe.f_max is None else round(probe.f_max, 4),
         "f_max_limit": probe.limit,
         "f_max_spread": [round(v, 4) for v in probe.f_max_spread],
+        "sites_torn": summary["sites_torn"],
+        "no_tear_sites": summary["no_tear_sites"],
+        "max_jaw_strain": round(summary["max_jaw_strain"], 4),
         "peak_arm_force": round(peak, 4),
-        "normalized_peak": round(peak / probe.f_max, 4) if probe.f_max > 0 else None,
+        "normalized_peak": round(peak / probe.f_max, 4) if probe.f_max else None,
         "arm_torn_at": torn,
         "wall_s": round(time.perf_counter() - start, 1),
     }
@@ -195,8 +200,11 @@ def measure_patch(fabric: str, substeps: int, resolution: str) -> dict:
     }
 
 
-def relative_change(new: float, old: float) -> float:
-    return abs(new - old) / abs(old) if old else float("inf")
+def relative_change(new: float | None, old: float | None) -> float | None:
+    """|new - old| / |old|, rounded to 3 digits; None where either is missing (no F_max)."""
+    if new is None or old is None:
+        return None
+    return round(abs(new - old) / abs(old), 3) if old else float("inf")
 
 
 def criterion(lines: list[dict]) -> list[dict]:
@@ -228,7 +236,7 @@ def criterion(lines: list[dict]) -> list[dict]:
                             "change": "doubling",
                             "resolution": resolution,
                             "substeps": substeps,
-                            "relative": round(relative_change(value(doubled), value(line)), 3),
+                            "relative": relative_change(value(doubled), value(line)),
                         }
                     )
                 halved = by_setting.get(("halved", substeps))
@@ -241,7 +249,7 @@ def criterion(lines: list[dict]) -> list[dict]:
                             "change": "halving",
                             "resolution": "mesh",
                             "substeps": substeps,
-                            "relative": round(relative_change(value(halved), value(line)), 3),
+                            "relative": relative_change(value(halved), value(line)),
                         }
                     )
     return rows
