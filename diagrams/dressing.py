@@ -490,9 +490,10 @@ def _add_visualization(
             len(limb.sensors),
             visualizer_params,
             num_vertices=garment.num_vertices,
-            # Coloured by strain up to the limit at which the monitor calls the cloth torn.
-            edges=np.column_stack([cloth.topology.stretch_i, cloth.topology.stretch_j]),
-            rest_lengths=cloth.topology.stretch_rest,
+            # Coloured by the tear measure (the edges away from the pins, `TearEdges`) up to
+            # the limit at which the monitor calls the cloth torn.
+            edges=cloth.tear_edges.fabric_edges,
+            rest_lengths=cloth.tear_edges.fabric_rest,
             limit_strain=scenario.strain_limit or cloth.topology.limit_strain,
         ),
     )

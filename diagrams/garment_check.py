@@ -8,7 +8,7 @@ Reported, each problem as a warning or an error:
 - pins: vertices per pinned name. Fewer than 3 vertices (or all on one line) cannot hold a
   cloth's orientation: it swings about them like a pendulum (warning).
 - loops: each loop's vertex indices, count and radius.
-- edge lengths: min, median, max. An edge shorter than
+- edge lengths: min, median, max. An edge of the tear measure shorter than
   `(1 + friction) * control.linear_speed * (time_step / substeps) / strain_limit` [m] is
   torn by one substep's contact alone: the capsule projection comes after the
   stretch constraints in each substep, so the strain the monitor reads includes its last
@@ -16,8 +16,10 @@ Reported, each problem as a warning or an error:
   top speed `linear_speed` times the substep length) plus friction's tangential share of it
   (warning; under a millimetre in the tasks). Stiffness does not enter: the compliances are
   per edge from the fabric, so a fine mesh is not a stiffer cloth.
-- strain after settling (before the limb moves) and at the start of control: the largest
-  edge strain and where. At or above the strain limit the trial tears at its first control
+- strain after settling (before the limb moves) and at the start of control: the tear
+  measure (the largest strain of an edge incident to no pin, `systems.cloth.TearEdges`, the
+  jaw-break rule) and where; the strain of the edges at the pins is reported apart (it
+  never tears a trial). At or above the strain limit the trial tears at its first control
   step (error); above half of it, less than half the margin is left before any contact
   (warning).
 - reach: for each route loop, how close the leading sensor can come to the loop's centre
@@ -81,6 +83,8 @@ class GarmentCheck:
     strain_limit: float = 0.0
     settled_strain: float = 0.0
     start_strain: float = 0.0
+    settled_jaw_strain: float = 0.0
+    start_jaw_strain: float = 0.0
     reach: dict[str, float] = field(default_factory=dict)
     cloth_from_garment: dict[str, float | int | bool] = field(default_factory=dict)
     findings: list[Finding] = field(default_factory=list)
@@ -168,6 +172,7 @@ def check_garment(
     scenario = _scenario_with_garment(spec, task, seed, scenario_text)
     diagram, handles = MakeDressingDiagram(scenario)
     garment, params = handles.garment, handles.cloth_params
+    tear_edges = diagram.GetSubsystemByName("cloth").tear_edges
     strain_limit = scenario.strain_limit or params.material.limit_strain
     report = GarmentCheck(
         garment=garment.name,
@@ -209,13 +214,13 @@ def check_garment(
     }
     substep_travel = scenario.control.linear_speed * params.time_step / params.substeps
     report.short_edge_threshold = (1.0 + params.friction) * substep_travel / strain_limit
-    short = lengths < report.short_edge_threshold
-    report.short_edges = int(short.sum())
+    fabric_lengths = tear_edges.fabric_rest
+    report.short_edges = int((fabric_lengths < report.short_edge_threshold).sum())
     if report.short_edges:
-        shortest = mesh.edges_unique[np.argmin(lengths)]
+        shortest = tear_edges.fabric_edges[np.argmin(fabric_lengths)]
         report.warn(
             f"{report.short_edges} edges are shorter than {1e3 * report.short_edge_threshold:.2f}"
-            f" mm, the shortest {1e3 * lengths.min():.2f} mm between vertices "
+            f" mm, the shortest {1e3 * fabric_lengths.min():.2f} mm between vertices "
             f"{shortest.tolist()}: one substep's contact correction of one end (the limb "
             f"moving {1e3 * substep_travel:.3f} mm per substep) stretches them past the strain "
             "limit; remesh them away or raise cloth.substeps"
@@ -234,21 +239,23 @@ def check_garment(
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     simulator.Initialize()
-    edges = mesh.edges_unique
+    edges = tear_edges.fabric_edges
 
-    def strain_now() -> tuple[float, str]:
-        """The largest edge strain now, and where it is."""
+    def strain_now() -> tuple[float, str, float]:
+        """The tear measure now, where it is, and the strain at the pins."""
         positions = diagram.GetOutputPort("vertex_positions").Eval(context).reshape(-1, 3)
         strains = _edge_strains(garment.vertices, positions, edges)
         worst = edges[np.argmax(strains)]
         where = np.round(positions[worst].mean(axis=0), 3).tolist()
-        return float(strains.max()), f"at the edge between vertices {worst.tolist()}, {where} m"
+        place = f"at the edge between vertices {worst.tolist()}, {where} m"
+        jaw = float(diagram.GetOutputPort("max_jaw_strain").Eval(context)[0])
+        return float(strains.max()), place, jaw
 
     timing = scenario.timing
     simulator.AdvanceTo(timing.settle)
-    report.settled_strain, settled_place = strain_now()
+    report.settled_strain, settled_place, report.settled_jaw_strain = strain_now()
     simulator.AdvanceTo(timing.settle + timing.interpolation)
-    report.start_strain, start_place = strain_now()
+    report.start_strain, start_place, report.start_jaw_strain = strain_now()
     positions = diagram.GetOutputPort("vertex_positions").Eval(context).reshape(-1, 3)
     if diagram.GetOutputPort("cloth_status").Eval(context)[0] != 0:
         report.error("the cloth went unstable while settling (non-finite or too fast)")
@@ -328,8 +335,9 @@ def print_check(report: GarmentCheck) -> None:
         f"{1e3 * report.short_edge_threshold:.2f} mm (torn by one substep's contact)"
     )
     print(
-        f"largest edge strain: {report.settled_strain:.3f} after settling, "
-        f"{report.start_strain:.3f} at the start pose (limit {report.strain_limit:g})"
+        f"largest edge strain away from the pins: {report.settled_strain:.3f} after settling, "
+        f"{report.start_strain:.3f} at the start pose (limit {report.strain_limit:g}); at the "
+        f"pins (never a tear): {report.settled_jaw_strain:.3f}, {report.start_jaw_strain:.3f}"
     )
     for name, distance in report.reach.items():
         print(f"reach of route loop {name}: {distance:.3f} m from its centre")

@@ -100,7 +100,8 @@ class ClothVisualizerParams:
     guide) meshes kept while recording, rounded up to a multiple of publish_period; each
     adds one mesh to the HTML (12 bytes per vertex + 12 per face, then gzip and base64).
     prefix: Meshcat path of everything drawn here (relative paths live under /drake).
-    failure_radius [m] and failure_rgba: the sphere that `mark_failure` puts where a trial failed.
+    failure_radius [m] and failure_rgba: the sphere that `mark_failure` puts where a trial failed
+    (translucent, so that the torn edge or the sensor it marks shows through it).
     cloth_colour: "uniform" (cloth_rgba) or "strain": each vertex coloured by `vertex_strain`
     over the limit strain on the sensors' green -> yellow -> red map (opaque: Meshcat's
     per-vertex colours have no alpha).
@@ -122,7 +123,7 @@ class ClothVisualizerParams:
     guide_line_width: float = 3.0
     failure_radius: float = 0.04
     cloth_colour: str = "uniform"
-    failure_rgba: list[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.0, 0.8])
+    failure_rgba: list[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.0, 0.4])
 
 
 # Sensor colours at |normalized force| 0, 0.5 and 1.
