@@ -343,28 +343,77 @@ def _pull_tether(typingctx, x, i, anchor, length):
     return types.void(x, i, anchor, length), codegen
 
 
+def _hinge_rows(offsets, weights, steps) -> bool:
+    return (
+        isinstance(offsets, types.Array)
+        and offsets.ndim == 2
+        and offsets.layout == "C"
+        and all(
+            isinstance(a, types.Array)
+            and a.ndim == 2
+            and a.layout == "C"
+            and a.dtype == types.float64
+            for a in (weights, steps)
+        )
+    )
+
+
+@intrinsic
+def _project_hinge(typingctx, x, offsets, weights, steps, h):
+    """Bending projection of hinge h (rows of (H, 4) C-contiguous offsets, weights and
+    steps, see `_solve_bending_constraints`) on the padded flat positions x, each of its
+    four particles with one 4-lane load and store.
+
+    The arithmetic, lane by lane as the scalar formula compiles (no fused operations):
+    `C = (((0 + K_p x_p) + K_q x_q) + K_a x_a) + K_b x_b`, then `x_k = x_k - s_k C`.
+    """
+    if not (_flat_positions(x) and _hinge_rows(offsets, weights, steps)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        x_value, offsets_value, weights_value, steps_value, h_value = args
+        lanes = _Lanes(context, builder, signature.args[0], x_value)
+        offset_data = context.make_array(signature.args[1])(context, builder, offsets_value).data
+        weight_data = context.make_array(signature.args[2])(context, builder, weights_value).data
+        step_data = context.make_array(signature.args[3])(context, builder, steps_value).data
+        index_type = ir.IntType(64)
+        row = builder.mul(
+            builder.zext(h_value, index_type) if h_value.type.width < 64 else h_value,
+            ir.Constant(index_type, 4),
+        )
+        pointers, ends = [], []
+        for k in range(4):
+            element = builder.add(row, ir.Constant(index_type, k))
+            offset = builder.load(builder.gep(offset_data, [element]))
+            pointer = lanes.pointer(
+                builder.zext(offset, index_type) if offset.type.width < 64 else offset
+            )
+            pointers.append(pointer)
+            ends.append(lanes.load(pointer))
+        c = lanes.splat(lanes.constant(0.0))
+        for k in range(4):
+            weight = builder.load(
+                builder.gep(weight_data, [builder.add(row, ir.Constant(index_type, k))])
+            )
+            c = builder.fadd(c, builder.fmul(lanes.splat(weight), ends[k]))
+        for k in range(4):
+            step = builder.load(
+                builder.gep(step_data, [builder.add(row, ir.Constant(index_type, k))])
+            )
+            lanes.store(builder.fsub(ends[k], builder.fmul(lanes.splat(step), c)), pointers[k])
+        return context.get_dummy_value()
+
+    return types.void(x, offsets, weights, steps, h), codegen
+
+
 @njit(cache=True)
 def _solve_bending_constraints(x, offsets, weights, steps):
     """One Gauss-Seidel sweep of the hinges' bending constraints (see
     `cloth_topology.SubstepConstraints`) over the padded flat positions x (LANES N,) [m]:
-    `C = sum_k weights[h, k] x_k` (3,) [m], then `x_k -= steps[h, k] C`."""
-    one, two = np.uint64(1), np.uint64(2)
+    `C = sum_k weights[h, k] x_k` (3,) [m], then `x_k -= steps[h, k] C`; offsets, weights
+    and steps (H, 4) C-contiguous (see `_project_hinge`)."""
     for h in range(np.uint64(offsets.shape[0])):
-        cx = 0.0
-        cy = 0.0
-        cz = 0.0
-        for k in range(4):
-            o = np.uint64(offsets[h, k])
-            weight = weights[h, k]
-            cx += weight * x[o]
-            cy += weight * x[o + one]
-            cz += weight * x[o + two]
-        for k in range(4):
-            o = np.uint64(offsets[h, k])
-            step = steps[h, k]
-            x[o] -= step * cx
-            x[o + one] -= step * cy
-            x[o + two] -= step * cz
+        _project_hinge(x, offsets, weights, steps, h)
 
 
 @njit(cache=True)
@@ -415,6 +464,10 @@ def _separate_pairs(x, x0, inverse_mass, pairs, distance, shift, shift0, count):
         if wi + wj <= 0.0:
             continue
         length = np.sqrt(length2)
+        # A pair left at the distance by an earlier pass (length2 one unit in the last
+        # place below it) needs no correction: its length rounds to the distance.
+        if length >= distance:
+            continue
         s = (distance - length) / ((wi + wj) * length)
         bx = x0[i4] - x0[j4]
         by = x0[i4 + one] - x0[j4 + one]

@@ -74,11 +74,14 @@ def _separate_pairs(positions, substep_start, inverse_mass, pairs, distance) -> 
     wi, wj = inverse_mass[pi], inverse_mass[pj]
     delta = positions[pi] - positions[pj]
     length2 = np.einsum("ij,ij->i", delta, delta)
-    close = (length2 < distance * distance) & (length2 >= 1e-24) & (wi + wj > 0.0)
+    length = np.sqrt(length2)
+    # A length that rounds to the distance needs no correction (as in the kernel).
+    close = (length2 < distance * distance) & (length < distance)
+    close &= (length2 >= 1e-24) & (wi + wj > 0.0)
     if not np.any(close):
         return
     pi, pj, wi, wj, delta = pi[close], pj[close], wi[close], wj[close], delta[close]
-    length = np.sqrt(length2[close])
+    length = length[close]
     s = (distance - length) / ((wi + wj) * length)
     before = substep_start[pi] - substep_start[pj]
     overlap = distance - np.sqrt(np.einsum("ij,ij->i", before, before))

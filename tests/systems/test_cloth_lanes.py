@@ -8,6 +8,8 @@ import pytest
 from systems.cloth_kernels import (
     LANES,
     _padded_lanes,
+    _separate_pairs,
+    _solve_bending_constraints,
     _solve_distance_constraints,
     _solve_tethers,
 )
@@ -90,3 +92,67 @@ def test_a_stretched_tether_is_pulled_back_to_its_length_and_a_slack_one_is_not(
     np.testing.assert_allclose(moved[1], [0.0, 0.24, 0.68], atol=1e-15)
     np.testing.assert_array_equal(moved[2], [0.01, 0.0, 0.95])
     assert np.all(x.reshape(-1, LANES)[:, 3] == 0.0)
+
+
+def test_hinges_move_their_particles_by_their_steps_times_c_in_order():
+    # Two hinges sharing particles 2 and 3: the second sees where the first left them.
+    rng = np.random.default_rng(3)
+    points = rng.normal(scale=0.05, size=(6, 3))
+    index = np.array([[0, 1, 2, 3], [4, 5, 3, 2]])
+    weights = rng.normal(size=(2, 4))
+    steps = rng.normal(scale=0.1, size=(2, 4))
+    x = padded(points)
+    _solve_bending_constraints(x, offsets(*index.reshape(-1)).reshape(2, 4), weights, steps)
+    expected = points.copy()
+    for h in range(2):
+        c = np.zeros(3)
+        for k in range(4):
+            c = c + weights[h, k] * expected[index[h, k]]
+        for k in range(4):
+            expected[index[h, k]] = expected[index[h, k]] - steps[h, k] * c
+    # The same operations in the same order: the same bits.
+    np.testing.assert_array_equal(unpadded(x), expected)
+    assert np.all(x.reshape(-1, LANES)[:, 3] == 0.0)
+
+
+def separate(points, distance, start=None):
+    """`_separate_pairs` of every pair of the points (N, 3) [m], all free, unit masses."""
+    num = len(points)
+    x = padded(points)
+    x0 = padded(points if start is None else start)
+    pairs = np.array([[i, j] for i in range(num) for j in range(i + 1, num)])
+    shift, shift0 = np.zeros(LANES * num), np.zeros(LANES * num)
+    count = np.zeros(num, np.int64)
+    _separate_pairs(x, x0, np.ones(num), pairs, distance, shift, shift0, count)
+    assert not shift.any() and not shift0.any() and not count.any()
+    return unpadded(x), unpadded(x0)
+
+
+def test_a_close_pair_is_pushed_apart_to_the_distance_about_its_centre():
+    start = np.array([[0.0, 0.0, 0.0], [0.012, 0.0, 0.0]])
+    points = np.array([[0.0, 0.0, 0.0], [0.006, 0.0, 0.0]])
+    moved, moved_start = separate(points, 0.01, start)
+    np.testing.assert_allclose(moved[:, 0], [-0.002, 0.008], atol=1e-15)
+    # No overlap at the substep's start: the start stays (the push becomes velocity).
+    np.testing.assert_array_equal(moved_start, start)
+
+
+def test_a_pair_whose_length_rounds_to_the_distance_is_left_alone():
+    distance = 0.01
+    # A pair placed at the distance (as an earlier separation leaves it) whose squared
+    # length rounds to just below the distance's square, the square root of which rounds
+    # back to the distance: it needs no correction.
+    rng = np.random.default_rng(0)
+    for _ in range(10000):
+        direction = rng.normal(size=3)
+        points = np.array([[0.1, 0.2, 0.3], [0.0, 0.0, 0.0]])
+        points[1] = points[0] + distance * direction / np.linalg.norm(direction)
+        d = points[0] - points[1]
+        length2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        if length2 < distance * distance and np.sqrt(length2) == distance:
+            break
+    else:
+        pytest.fail("no such placement found")
+    moved, moved_start = separate(points, distance)
+    np.testing.assert_array_equal(moved, points)
+    np.testing.assert_array_equal(moved_start, points)
