@@ -17,10 +17,15 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from models import fabrics
 from models.fabrics import Fabric
 from systems.cloth_kernels import (
+    SELF_COLLISION_EXCLUSION,
     Motion,
     StepSettings,
+    candidates_cover,
     is_finite_and_slow,
     max_edge_strain,
+    pairs_among_candidates,
+    self_collision_pairs,
+    self_collision_search_radius,
     step_cloth,
 )
 from systems.cloth_reference import step_cloth_reference
@@ -192,6 +197,63 @@ def _frozen(positions: np.ndarray, velocities: np.ndarray) -> ClothStepResult:
     return ClothStepResult(positions, velocities, np.zeros_like(positions), STATUS_UNSTABLE, 0)
 
 
+class SelfCollisionCandidates:
+    """Self-collision candidate pairs kept from one step to the next (a Verlet list).
+
+    A step's pairs are those closer than its search radius r at its start
+    (`self_collision_search_radius`: from `1.25 d` to `1.5 d`, d the collision distance,
+    growing with the fastest particle's speed). Where the cloth moves slowly enough that
+    r is below `1.5 d` (no particle travels a quarter of d in a step), the candidates are
+    gathered within `CANDIDATE_RADIUS` (`2.5 d`) and kept while no particle has moved more
+    than `(2.5 d - r) / 2` (at least d / 2, so at least 2 steps) since
+    (`candidates_cover`); each step takes its pairs from them (`pairs_among_candidates`).
+    Otherwise, and whenever the kept ones no longer cover the step, the pairs are gathered
+    within r directly (`self_collision_pairs`). Either way the pairs, and their order,
+    are exactly those `self_collision_pairs` finds within r at the step's start: the
+    candidate radius only decides how often the grid search runs.
+
+    It holds no state of the cloth: whatever positions it is given, from whichever
+    context, the check against the positions the candidates were gathered at decides.
+    """
+
+    CANDIDATE_RADIUS = 2.5  # [collision distances]
+    _FASTEST_RADIUS = 1.5  # [collision distances], `self_collision_search_radius`'s top
+
+    def __init__(self):
+        self._built_positions: np.ndarray | None = None
+        self._rest_positions: np.ndarray | None = None
+        self._distance = 0.0
+        self._candidates = np.zeros((0, 2), np.int64)
+
+    def pairs(
+        self,
+        positions: np.ndarray,
+        rest_positions: np.ndarray,
+        search_radius: float,
+        distance: float,
+    ) -> np.ndarray:
+        """Pairs (M, 2) int64 closer than `search_radius` [m] at positions (N, 3) [m] and at
+        least `SELF_COLLISION_EXCLUSION * distance` apart in `rest_positions` (N, 3) [m],
+        in `self_collision_pairs`'s order."""
+        build_radius = self.CANDIDATE_RADIUS * distance
+        exclusion = SELF_COLLISION_EXCLUSION * distance
+        if (
+            self._built_positions is not None
+            and self._rest_positions is rest_positions
+            and self._distance == distance
+            and candidates_cover(positions, self._built_positions, build_radius, search_radius)
+        ):
+            return pairs_among_candidates(positions, self._candidates, search_radius)
+        self._built_positions = None
+        if search_radius >= self._FASTEST_RADIUS * distance:
+            return self_collision_pairs(positions, rest_positions, search_radius, exclusion)
+        self._candidates = self_collision_pairs(positions, rest_positions, build_radius, exclusion)
+        self._built_positions = positions.copy()
+        self._rest_positions = rest_positions
+        self._distance = distance
+        return pairs_among_candidates(positions, self._candidates, search_radius)
+
+
 def prepare_constraints(topology: ClothTopology, params: ClothParams) -> SubstepConstraints:
     """The constraint sweep of `topology` for the substeps of `params`."""
     return substep_constraints(topology, params.time_step / params.substeps, params.substeps)
@@ -208,6 +270,7 @@ def advance_cloth(
     pin_end: np.ndarray | None = None,
     backend: str = "numba",
     constraints: SubstepConstraints | None = None,
+    candidates: SelfCollisionCandidates | None = None,
 ) -> ClothStepResult:
     """One cloth step of `params.time_step`; never raises on bad physics.
 
@@ -222,6 +285,8 @@ def advance_cloth(
         constraints: `prepare_constraints(topology, params)`, kept by the caller so that it
             is not recomputed every step; None (or one made for other substeps) computes
             it. `topology` must be that of `params.fabric` (`make_topology`).
+        candidates: the caller's `SelfCollisionCandidates`, kept between steps (the same
+            pairs, found faster); None gathers them anew.
 
     Returns:
         The new state with status STATUS_OK, or, if the capsules are not finite or the new
@@ -259,9 +324,24 @@ def advance_cloth(
     )
     state = (new_positions, new_velocities, forces)
     if backend == "numba":
-        num_pairs = step_cloth(
-            *state, topology.particles, constraints.sweep, topology.tethers, motion, settings
+        pairs = np.zeros((0, 2), np.int64)
+        if params.self_collision:
+            distance = settings.self_collision_distance
+            radius = self_collision_search_radius(
+                new_velocities, topology.inverse_mass, settings.dt, distance
+            )
+            candidates = SelfCollisionCandidates() if candidates is None else candidates
+            pairs = candidates.pairs(new_positions, topology.rest_positions, radius, distance)
+        step_cloth(
+            *state,
+            topology.particles,
+            constraints.sweep,
+            topology.tethers,
+            motion,
+            settings,
+            pairs,
         )
+        num_pairs = pairs.shape[0]
     else:
         num_pairs = step_cloth_reference(*state, topology, substep, motion, settings)
     if not is_finite_and_slow(new_positions, new_velocities, params.max_speed):
@@ -298,6 +378,7 @@ class ClothStepper:
         self.topology = make_topology(vertices, faces, pinned_indices, params)
         self.tear_edges = TearEdges.of(self.topology)
         self._constraints = prepare_constraints(self.topology, params)
+        self._candidates = SelfCollisionCandidates()
         self.positions = self.topology.rest_positions.copy()
         self.velocities = np.zeros_like(self.positions)
         self.contact_forces = np.zeros_like(self.positions)
@@ -344,6 +425,7 @@ class ClothStepper:
             pin_end,
             self.backend,
             self._constraints,
+            self._candidates,
         )
         self._previous_capsules = capsules
         self.pin_targets = pin_end.copy()
@@ -407,6 +489,7 @@ class ClothSimulator(LeafSystem):
         self._topology = make_topology(vertices, faces, pinned_indices, params)
         self._tear_edges = TearEdges.of(self._topology)
         self._constraints = prepare_constraints(self._topology, params)
+        self._candidates = SelfCollisionCandidates()
         rest = self._topology.rest_positions
         size = rest.size
 
@@ -492,6 +575,7 @@ class ClothSimulator(LeafSystem):
             capsules_start,
             capsules_end,
             constraints=self._constraints,
+            candidates=self._candidates,
         )
         discrete_state.get_mutable_vector(self._positions_index).SetFromVector(
             result.positions.reshape(-1)

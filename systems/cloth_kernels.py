@@ -15,10 +15,12 @@ set of PhysX cloth): every time step `dt` [s] is split into `substeps` substeps 
 4. tethers: a free particle that the mesh connects to a pinned particle stays within
    its tether length (the fabric's limit strain along the rest geodesic) of its anchor;
 5. self-collision (optional): particle pairs closer than `self_collision_distance` are
-   pushed apart (Jacobi, averaged per particle). Candidate pairs come from a uniform grid
-   built once per step, with a search radius that covers the motion during the step up to
-   a closing speed of half a collision distance per step;
-   pairs closer than 3 collision distances in the rest mesh are never candidates;
+   pushed apart (Jacobi, averaged per particle). The step's candidate pairs are those
+   within a search radius at its start that covers the motion during the step up to a
+   closing speed of half a collision distance per step (`self_collision_pairs`, a uniform
+   grid; the stepping wrapper may take them from candidates kept between steps, the same
+   pairs in the same order, see `pairs_among_candidates`); pairs closer than 3 collision
+   distances in the rest mesh are never candidates;
 6. capsule collision: every free particle is pushed out of every capsule to the distance
    `radius + thickness` from its axis (only particles that can reach the capsule during
    the step, chosen once per step, are examined), the capsule being interpolated linearly
@@ -121,20 +123,11 @@ def self_collision_search_radius(
 
 
 @njit(cache=True)
-def self_collision_pairs(
-    positions: np.ndarray,
-    rest_positions: np.ndarray,
-    search_radius: float,
-    exclusion_distance: float,
-) -> np.ndarray:
-    """Particle pairs (M, 2), i < j, closer than `search_radius` [m] now and at least
-    `exclusion_distance` [m] apart in the rest mesh, found with a uniform grid.
-
-    Cells are at least `search_radius` wide, so a pair lies in neighbouring cells; particles
-    are sorted by cell (x fastest), so the 3 neighbouring cells along x are one contiguous
-    run and a query scans 5 runs (its own row and the 4 rows after it) of a sorted copy of
-    the positions.
-    """
+def _grid(positions: np.ndarray, search_radius: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """The self-collision grid of positions (N, 3) [m] for `search_radius` [m]: its low
+    corner (3,) [m], inverse cell size [1/m] and cells per axis (3,). Cells are
+    `search_radius` wide, grown where the cloth spans so large a volume that there would be
+    more than _MAX_CELLS_PER_PARTICLE cells per particle."""
     num = positions.shape[0]
     low = positions[0].copy()
     high = positions[0].copy()
@@ -152,6 +145,38 @@ def self_collision_pairs(
     dims = np.empty(3, np.int64)
     for d in range(3):
         dims[d] = np.int64((high[d] - low[d]) * inverse_cell) + 1
+    return low, inverse_cell, dims
+
+
+@njit(cache=True)
+def _cell_of(positions, i, low, inverse_cell, dims) -> tuple[int, int, int]:
+    """Grid cell (x, y, z) of particle i (see `_grid`)."""
+    return (
+        min(np.int64((positions[i, 0] - low[0]) * inverse_cell), dims[0] - 1),
+        min(np.int64((positions[i, 1] - low[1]) * inverse_cell), dims[1] - 1),
+        min(np.int64((positions[i, 2] - low[2]) * inverse_cell), dims[2] - 1),
+    )
+
+
+@njit(cache=True)
+def self_collision_pairs(
+    positions: np.ndarray,
+    rest_positions: np.ndarray,
+    search_radius: float,
+    exclusion_distance: float,
+) -> np.ndarray:
+    """Particle pairs (M, 2), i < j, closer than `search_radius` [m] now and at least
+    `exclusion_distance` [m] apart in the rest mesh, found with a uniform grid (`_grid`).
+
+    Cells are at least `search_radius` wide, so a pair lies in neighbouring cells; particles
+    are sorted by cell (x fastest), so the 3 neighbouring cells along x are one contiguous
+    run and a query scans 5 runs (its own row and the 4 rows after it) of a sorted copy of
+    the positions. The pairs come in the grid's order: by the sorted place of the pair's
+    first particle in that order, then of its second, a particle's sorted place being that
+    of (flat cell, index) (as `pairs_among_candidates` orders its pairs).
+    """
+    num = positions.shape[0]
+    low, inverse_cell, dims = _grid(positions, search_radius)
     nx, ny, nz = dims[0], dims[1], dims[2]
     # Unsigned indices spare the hot loops numba's negative-index handling.
     one, two, three = np.uint64(1), np.uint64(2), np.uint64(3)
@@ -164,8 +189,9 @@ def self_collision_pairs(
     # the cache footprint of this, the largest array of the search.
     starts = np.zeros(nx * ny * nz + 2, np.int32)
     for i in range(unum):
-        for d in range(3):
-            cell_index[i, d] = min(np.int64((positions[i, d] - low[d]) * inverse_cell), dims[d] - 1)
+        cell_index[i, 0], cell_index[i, 1], cell_index[i, 2] = _cell_of(
+            positions, i, low, inverse_cell, dims
+        )
         flat[i] = np.uint64((cell_index[i, 2] * ny + cell_index[i, 1]) * nx + cell_index[i, 0])
         starts[flat[i] + two] += 1
     for c in range(one, np.uint64(nx * ny * nz + 1)):
@@ -225,6 +251,92 @@ def self_collision_pairs(
                     pairs[count, 1] = max(i, j)
                     count += 1
     return pairs[:count].copy()
+
+
+@njit(cache=True)
+def candidates_cover(
+    positions: np.ndarray, built_positions: np.ndarray, build_radius: float, search_radius: float
+) -> bool:
+    """Whether candidate pairs gathered within `build_radius` [m] at `built_positions`
+    (N, 3) [m] hold every pair closer than `search_radius` [m] at `positions` (N, 3) [m]:
+    true while no particle has moved more than half their difference (less 1 nm for the
+    rounding of the distances), since two particles then closed by less than that
+    difference."""
+    slack = 0.5 * (build_radius - search_radius) - 1e-9
+    if slack <= 0.0:
+        return False
+    farthest2 = 0.0
+    for i in range(positions.shape[0]):
+        dx = positions[i, 0] - built_positions[i, 0]
+        dy = positions[i, 1] - built_positions[i, 1]
+        dz = positions[i, 2] - built_positions[i, 2]
+        farthest2 = max(farthest2, dx * dx + dy * dy + dz * dz)
+    return farthest2 <= slack * slack
+
+
+@njit(cache=True)
+def pairs_among_candidates(
+    positions: np.ndarray, candidates: np.ndarray, search_radius: float
+) -> np.ndarray:
+    """The candidate pairs (M, 2) closer than `search_radius` [m] at positions (N, 3) [m],
+    in the order in which `self_collision_pairs` would find them (the order of its grid for
+    these positions and radius), so that the pairs' corrections are summed alike.
+
+    Where the candidates cover every pair closer than `search_radius` (`candidates_cover`),
+    this is exactly `self_collision_pairs(positions, ..., search_radius, ...)`: the same
+    test of the squared distance on the same differences."""
+    num = positions.shape[0]
+    radius2 = search_radius * search_radius
+    close = np.empty(candidates.shape[0], np.int64)
+    count = 0
+    for p in range(candidates.shape[0]):
+        i, j = candidates[p, 0], candidates[p, 1]
+        dx = positions[i, 0] - positions[j, 0]
+        dy = positions[i, 1] - positions[j, 1]
+        dz = positions[i, 2] - positions[j, 2]
+        if dx * dx + dy * dy + dz * dz < radius2:
+            close[count] = p
+            count += 1
+    # Each particle's place in the grid's order: by flat cell, then index (a counting sort
+    # as in self_collision_pairs).
+    low, inverse_cell, dims = _grid(positions, search_radius)
+    num_cells = dims[0] * dims[1] * dims[2]
+    starts = np.zeros(num_cells + 2, np.int32)
+    flat = np.empty(num, np.int64)
+    for i in range(num):
+        cx, cy, cz = _cell_of(positions, i, low, inverse_cell, dims)
+        flat[i] = (cz * dims[1] + cy) * dims[0] + cx
+        starts[flat[i] + 2] += 1
+    for c in range(1, num_cells + 1):
+        starts[c + 1] += starts[c]
+    place = np.empty(num, np.int64)
+    for i in range(num):
+        place[i] = starts[flat[i] + 1]
+        starts[flat[i] + 1] += 1
+    # The pairs by the place of their earlier particle (a counting sort), then by that of
+    # the later one (an insertion sort within each particle's few pairs).
+    begin = np.zeros(num + 1, np.int64)
+    for k in range(count):
+        i, j = candidates[close[k], 0], candidates[close[k], 1]
+        begin[min(place[i], place[j]) + 1] += 1
+    for r in range(num):
+        begin[r + 1] += begin[r]
+    fill = begin[:num].copy()
+    later = np.empty(count, np.int64)
+    ordered = np.empty((count, 2), np.int64)
+    for k in range(count):
+        i, j = candidates[close[k], 0], candidates[close[k], 1]
+        first, second = min(place[i], place[j]), max(place[i], place[j])
+        slot = fill[first]
+        fill[first] += 1
+        while slot > begin[first] and later[slot - 1] > second:
+            later[slot] = later[slot - 1]
+            ordered[slot] = ordered[slot - 1]
+            slot -= 1
+        later[slot] = second
+        ordered[slot, 0] = min(i, j)
+        ordered[slot, 1] = max(i, j)
+    return ordered
 
 
 class _Lanes:
@@ -311,6 +423,117 @@ def _project_distance(typingctx, x, i, j, rest, share_i, share_j):
         return context.get_dummy_value()
 
     return types.void(x, i, j, rest, share_i, share_j), codegen
+
+
+# Distance constraints of one colour projected together (their square roots and divisions
+# as one vector of this many lanes; one AVX-512 register of doubles).
+BLOCK = 8
+
+
+def _constraint_arrays(offset_i, offset_j, *values) -> bool:
+    """Offsets (M,) uint32 and values (M,) float64, all C-contiguous."""
+    return all(
+        isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and a.dtype == dtype
+        for arrays, dtype in (((offset_i, offset_j), types.uint32), (values, types.float64))
+        for a in arrays
+    )
+
+
+@intrinsic
+def _project_distance_block(typingctx, x, offset_i, offset_j, rest, share_i, share_j, first):
+    """`_project_distance` of the BLOCK constraints `first, ..., first + BLOCK - 1`, which
+    must share no particle (one colour): all ends are loaded, the lengths, square roots
+    and divisions computed lane by lane as BLOCK-wide vectors, and every end stored.
+
+    Per constraint the same operations as `_project_distance`, hence the same bits; since
+    no two of them share a particle, loading all before storing any changes nothing.
+    """
+    if not (_flat_positions(x) and _constraint_arrays(offset_i, offset_j, rest, share_i, share_j)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        x_value, offset_i_value, offset_j_value = args[:3]
+        lanes = _Lanes(context, builder, signature.args[0], x_value)
+        data = [
+            context.make_array(signature.args[k])(context, builder, args[k]).data
+            for k in range(1, 6)
+        ]
+        first_value = args[6]
+        double, index_type = lanes.double, ir.IntType(64)
+        block = ir.VectorType(double, BLOCK)
+        fma_block = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(block, [block] * 3), f"llvm.fma.v{BLOCK}f64"
+        )
+        sqrt_block = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(block, [block]), f"llvm.sqrt.v{BLOCK}f64"
+        )
+
+        def load_block(array_data, align=8):
+            pointer = builder.bitcast(
+                builder.gep(array_data, [first_value]),
+                ir.VectorType(array_data.type.pointee, BLOCK).as_pointer(),
+            )
+            return builder.load(pointer, align=align)
+
+        def lane(k):
+            return ir.Constant(ir.IntType(32), k)
+
+        ends = []
+        for side in (0, 1):
+            offsets = load_block(data[side], align=4)
+            pointers, values = [], []
+            for e in range(BLOCK):
+                offset = builder.zext(builder.extract_element(offsets, lane(e)), index_type)
+                pointers.append(lanes.pointer(offset))
+                values.append(lanes.load(pointers[-1]))
+            ends.append((pointers, values))
+        (pointers_i, ends_i), (pointers_j, ends_j) = ends
+        d = [builder.fsub(a, b) for a, b in zip(ends_i, ends_j, strict=True)]
+        # Transpose the BLOCK (x, y, z, 0) differences into one vector per coordinate.
+        pairs = [
+            builder.shuffle_vector(
+                d[2 * e],
+                d[2 * e + 1],
+                ir.Constant(ir.VectorType(ir.IntType(32), 8), list(range(8))),
+            )
+            for e in range(BLOCK // 2)
+        ]
+
+        def pick(a, b, mask):
+            return builder.shuffle_vector(a, b, ir.Constant(ir.VectorType(ir.IntType(32), 8), mask))
+
+        low_ab = pick(pairs[0], pairs[1], [0, 8, 4, 12, 1, 9, 5, 13])
+        high_ab = pick(pairs[0], pairs[1], [2, 10, 6, 14, 3, 11, 7, 15])
+        low_cd = pick(pairs[2], pairs[3], [0, 8, 4, 12, 1, 9, 5, 13])
+        high_cd = pick(pairs[2], pairs[3], [2, 10, 6, 14, 3, 11, 7, 15])
+        dx = pick(low_ab, low_cd, [0, 2, 1, 3, 8, 10, 9, 11])
+        dy = pick(low_ab, low_cd, [4, 6, 5, 7, 12, 14, 13, 15])
+        dz = pick(high_ab, high_cd, [0, 2, 1, 3, 8, 10, 9, 11])
+        length2 = builder.call(
+            fma_block, [dz, dz, builder.call(fma_block, [dx, dx, builder.fmul(dy, dy)])]
+        )
+        degenerate = builder.fcmp_ordered("<", length2, ir.Constant(block, [1e-24] * BLOCK))
+        ratio = builder.fdiv(load_block(data[2]), builder.call(sqrt_block, [length2]))
+        s = builder.fadd(ratio, ir.Constant(block, [-1.0] * BLOCK))
+        step_i = builder.fmul(load_block(data[3]), s)
+        step_j = builder.fneg(builder.fmul(load_block(data[4]), s))
+        for e in range(BLOCK):
+            with builder.if_then(
+                builder.not_(builder.extract_element(degenerate, lane(e))), likely=True
+            ):
+                for step, pointer, end in (
+                    (step_i, pointers_i[e], ends_i[e]),
+                    (step_j, pointers_j[e], ends_j[e]),
+                ):
+                    splat = builder.shuffle_vector(
+                        step,
+                        ir.Constant(block, None),
+                        ir.Constant(ir.VectorType(ir.IntType(32), LANES), [e] * LANES),
+                    )
+                    lanes.store(builder.call(lanes.fma_lanes, [splat, d[e], end]), pointer)
+        return context.get_dummy_value()
+
+    return types.void(x, offset_i, offset_j, rest, share_i, share_j, first), codegen
 
 
 @intrinsic
@@ -417,13 +640,23 @@ def _solve_bending_constraints(x, offsets, weights, steps):
 
 
 @njit(cache=True)
-def _solve_distance_constraints(x, offset_i, offset_j, rest, share_i, share_j, first):
-    """One Gauss-Seidel sweep of XPBD distance constraints `first:` (see
-    `_project_distance`) over the padded flat positions x (LANES N,) [m]."""
-    for c in range(np.uint64(first), np.uint64(offset_i.shape[0])):
-        _project_distance(
-            x, np.uint64(offset_i[c]), np.uint64(offset_j[c]), rest[c], share_i[c], share_j[c]
-        )
+def _solve_distance_constraints(x, offset_i, offset_j, rest, share_i, share_j, colours):
+    """One Gauss-Seidel sweep of XPBD distance constraints (see `_project_distance`) over
+    the padded flat positions x (LANES N,) [m], by colour: colour c owns constraints
+    `colours[c]:colours[c + 1]` ((n + 1,) int64), which share no particle, so that BLOCK
+    of them at a time are projected together (`_project_distance_block`)."""
+    block = np.uint64(BLOCK)
+    for c in range(colours.shape[0] - 1):
+        k = np.uint64(colours[c])
+        end = np.uint64(colours[c + 1])
+        while k + block <= end:
+            _project_distance_block(x, offset_i, offset_j, rest, share_i, share_j, k)
+            k += block
+        while k < end:
+            _project_distance(
+                x, np.uint64(offset_i[k]), np.uint64(offset_j[k]), rest[k], share_i[k], share_j[k]
+            )
+            k += np.uint64(1)
 
 
 @njit(cache=True)
@@ -746,7 +979,8 @@ def step_cloth(
     tethers: TetherArrays,
     motion: Motion,
     settings: StepSettings,
-) -> int:
+    pairs: np.ndarray,
+) -> None:
     """Advance the cloth by one step `settings.dt` [s] in place (see the module docstring).
 
     Args:
@@ -757,14 +991,13 @@ def step_cloth(
         sweep: its `SubstepConstraints.sweep` for substeps of `dt / substeps`.
         motion: the pins' and capsules' poses at the start and end of the step.
         settings: the step's constants.
-
-    Returns:
-        The number of self-collision candidate pairs used in this step.
+        pairs: (M, 2) int64 the step's self-collision candidate pairs
+            (`self_collision_pairs` of the step's start, with the radius of
+            `self_collision_search_radius`; ignored if self-collision is off).
     """
-    mass, inverse_mass, pinned_indices, rest_positions = particles
-    offset_i, offset_j, con_rest, share_i, share_j, hinge_offsets, hinge_weights, hinge_steps = (
-        sweep
-    )
+    mass, inverse_mass, pinned_indices, _ = particles
+    offset_i, offset_j, con_rest, share_i, share_j, colours = sweep[:6]
+    hinge_offsets, hinge_weights, hinge_steps = sweep[6:]
     tether_particle, tether_anchor, tether_length = tethers
     pin_start, pin_end, capsules_start, capsules_end = motion
     gravity, dt, substeps, damping, friction, thickness, self_collision_distance = settings
@@ -775,11 +1008,8 @@ def step_cloth(
     caps_before = capsules_start.copy()
     caps_now = np.empty_like(capsules_start)
 
-    pairs = np.zeros((0, 2), np.int64)
-    if self_collision_distance > 0.0:
-        radius = self_collision_search_radius(velocities, inverse_mass, dt, self_collision_distance)
-        exclusion = SELF_COLLISION_EXCLUSION * self_collision_distance
-        pairs = self_collision_pairs(positions, rest_positions, radius, exclusion)
+    if self_collision_distance <= 0.0:
+        pairs = pairs[:0]
     count = np.zeros(num, np.int64)
     candidates, num_candidates = capsule_candidates(
         positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
@@ -813,7 +1043,7 @@ def step_cloth(
                 x[LANES * i + d] = (1.0 - fraction) * pin_start[p, d] + fraction * pin_end[p, d]
 
         _solve_bending_constraints(x, hinge_offsets, hinge_weights, hinge_steps)
-        _solve_distance_constraints(x, offset_i, offset_j, con_rest, share_i, share_j, 0)
+        _solve_distance_constraints(x, offset_i, offset_j, con_rest, share_i, share_j, colours)
         _solve_tethers(x, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
             _separate_pairs(
@@ -845,4 +1075,3 @@ def step_cloth(
             # can be skipped for the particles out of contact, most of them.
             impulse = impulses[LANES * i + d]
             contact_forces[i, d] = impulse / (h * dt) if impulse != 0.0 else 0.0
-    return pairs.shape[0]

@@ -79,6 +79,7 @@ class ConstraintSweep(NamedTuple):
     rest: (M,) [m] edge rest lengths.
     share_i, share_j: (M,) [-] what each end takes of a correction,
         `w_i / (w_i + w_j + alpha / h^2)`.
+    colours: (n + 1,) int64, colour c owns edges `colours[c]:colours[c + 1]`.
     hinge_offsets: (H, 4) uint32 `LANES * index` of each hinge's p, q, a, b.
     hinge_weights: (H, 4) [-] their K.
     hinge_steps: (H, 4) [-] `w_k K_k / (sum_l w_l K_l^2 + alpha / h^2)`: particle k moves
@@ -90,6 +91,7 @@ class ConstraintSweep(NamedTuple):
     rest: np.ndarray
     share_i: np.ndarray
     share_j: np.ndarray
+    colours: np.ndarray
     hinge_offsets: np.ndarray
     hinge_weights: np.ndarray
     hinge_steps: np.ndarray
@@ -455,6 +457,7 @@ def substep_constraints(
         rest=topology.stretch_rest,
         share_i=stretch[0],
         share_j=stretch[1],
+        colours=topology.stretch_colour_offsets,
         hinge_offsets=LANES * topology.bending_index.astype(np.uint32),
         hinge_weights=np.ascontiguousarray(weights),
         hinge_steps=steps,

@@ -7,6 +7,7 @@ from scipy.spatial import cKDTree
 
 from models.fabrics import fabric
 from models.garments import sheet_mesh
+from systems import cloth
 from systems.cloth import (
     STATUS_OK,
     STATUS_UNSTABLE,
@@ -16,6 +17,7 @@ from systems.cloth import (
     make_topology,
     prepare_constraints,
 )
+from systems.cloth_kernels import candidates_cover, pairs_among_candidates, self_collision_pairs
 from systems.cloth_topology import build_topology
 
 NO_CAPSULES = np.zeros((0, 7))
@@ -216,6 +218,59 @@ def test_self_collision_keeps_two_falling_layers_apart():
 def test_without_self_collision_the_layers_pass_through_each_other():
     lower, upper, _ = two_layers(self_collision=False)
     assert np.any(height_above_lower_layer(lower, upper) < 0.0)
+
+
+def crumpled_layers(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (N, 3) [m] of two 15 x 15 sheets 1.25 cm apart, randomly displaced by up
+    to 1 cm, and their rest positions (the layers far apart: every close pair between
+    them is a self-collision pair)."""
+    rng = np.random.default_rng(seed)
+    sheet, _ = sheet_mesh(15, 15, 0.0125)
+    rest = np.concatenate([sheet, sheet + [0.0, 0.0, 1.0]])
+    positions = np.concatenate([sheet, sheet + [0.006, 0.006, 0.0125]])
+    return positions + rng.uniform(-0.01, 0.01, positions.shape), rest
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pairs_kept_as_candidates_are_the_grid_searchs_pairs_in_its_order(seed):
+    positions, rest = crumpled_layers(seed)
+    distance = 0.01
+    candidates = self_collision_pairs(positions, rest, 0.025, 0.03)
+    # Every particle moved by less than (2.5 d - r) / 2 since the candidates were found.
+    rng = np.random.default_rng(seed)
+    radius = 0.0125
+    step = rng.normal(size=positions.shape)
+    step *= 0.99 * 0.5 * (0.025 - radius) / np.linalg.norm(step, axis=1, keepdims=True)
+    moved = positions + step
+    assert candidates_cover(moved, positions, 0.025, radius)
+    dut = pairs_among_candidates(moved, candidates, radius)
+    expected = self_collision_pairs(moved, rest, radius, 3 * distance)
+    assert expected.shape[0] > 50
+    np.testing.assert_array_equal(dut, expected)
+    # One particle moved a little further: the candidates no longer vouch for the pairs.
+    moved[7] += 0.02 * step[7] / np.linalg.norm(step[7])
+    assert not candidates_cover(moved, positions, 0.025, radius)
+
+
+def test_kept_candidates_step_the_cloth_as_fresh_ones_and_are_reused(monkeypatch):
+    searches = []
+    search = cloth.self_collision_pairs
+
+    def counted(*args):
+        searches.append(args[2])
+        return search(*args)
+
+    monkeypatch.setattr(cloth, "self_collision_pairs", counted)
+    _, _, kept = two_layers(self_collision=True)
+    builds = len(searches)
+    assert builds <= 90  # of 100 steps: the settling layers reuse their candidates
+    # Candidates never kept: every step searches within its own radius.
+    monkeypatch.setattr(cloth.SelfCollisionCandidates, "_FASTEST_RADIUS", 0.0)
+    _, _, fresh = two_layers(self_collision=True)
+    assert len(searches) - builds == 100
+    assert max(searches[builds:]) <= 0.015
+    np.testing.assert_array_equal(kept.positions, fresh.positions)
+    np.testing.assert_array_equal(kept.velocities, fresh.velocities)
 
 
 @pytest.mark.parametrize("fabric", ["knit_jersey", "woven_cotton"])

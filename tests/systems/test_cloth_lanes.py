@@ -32,6 +32,9 @@ def offsets(*indices) -> np.ndarray:
     return LANES * np.asarray(indices, dtype=np.uint32)
 
 
+ONE_COLOUR = np.array([0, 1])
+
+
 @pytest.mark.parametrize("num", [1, 2, 3, 17, 2671])
 def test_padded_buffers_start_on_a_32_byte_boundary(num):
     dut = _padded_lanes(num)
@@ -44,7 +47,7 @@ def test_an_inextensible_constraint_restores_its_rest_length_about_the_centre():
     x = padded(start)
     rest = np.array([0.02])
     _solve_distance_constraints(
-        x, offsets(0), offsets(1), rest, np.array([0.5]), np.array([0.5]), 0
+        x, offsets(0), offsets(1), rest, np.array([0.5]), np.array([0.5]), ONE_COLOUR
     )
     moved = unpadded(x)
     np.testing.assert_allclose(np.linalg.norm(moved[1] - moved[0]), 0.02, rtol=1e-14)
@@ -57,7 +60,7 @@ def test_an_inextensible_constraint_restores_its_rest_length_about_the_centre():
 def test_a_zero_share_end_stays_and_the_other_takes_all():
     x = padded([[0.0, 0.0, 1.0], [0.0, 0.0, 0.97]])
     _solve_distance_constraints(
-        x, offsets(0), offsets(1), np.array([0.02]), np.zeros(1), np.ones(1), 0
+        x, offsets(0), offsets(1), np.array([0.02]), np.zeros(1), np.ones(1), ONE_COLOUR
     )
     np.testing.assert_array_equal(unpadded(x)[0], [0.0, 0.0, 1.0])
     np.testing.assert_allclose(unpadded(x)[1], [0.0, 0.0, 0.98], atol=1e-15)
@@ -67,20 +70,45 @@ def test_coincident_ends_are_left_alone():
     x = padded([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3]])
     before = x.copy()
     _solve_distance_constraints(
-        x, offsets(0), offsets(1), np.array([0.02]), np.full(1, 0.5), np.full(1, 0.5), 0
+        x, offsets(0), offsets(1), np.array([0.02]), np.full(1, 0.5), np.full(1, 0.5), ONE_COLOUR
     )
     np.testing.assert_array_equal(x, before)
 
 
-def test_the_sweep_starts_at_first_and_runs_in_order():
-    # Constraint 0 (skipped) would move particle 0; constraint 1 moves particle 2, and
-    # constraint 2, moving particle 3, sees where 1 put it (Gauss-Seidel).
+def test_the_sweep_runs_colour_after_colour_in_order():
+    # Three colours of one constraint each: constraint 1 moves particle 2, and constraint
+    # 2, moving particle 3, sees where 1 put it (Gauss-Seidel).
     x = padded([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0], [0.3, 0.0, 0.0]])
     rest = np.full(3, 0.05)
     share_i = np.array([1.0, 0.0, 0.0])
     share_j = np.array([0.0, 1.0, 1.0])
-    _solve_distance_constraints(x, offsets(0, 1, 2), offsets(1, 2, 3), rest, share_i, share_j, 1)
-    np.testing.assert_allclose(unpadded(x)[:, 0], [0.0, 0.1, 0.15, 0.2], atol=1e-15)
+    colours = np.arange(4)
+    _solve_distance_constraints(
+        x, offsets(0, 1, 2), offsets(1, 2, 3), rest, share_i, share_j, colours
+    )
+    np.testing.assert_allclose(unpadded(x)[:, 0], [0.05, 0.1, 0.15, 0.2], atol=1e-15)
+
+
+@pytest.mark.parametrize("size", [8, 19])
+def test_a_colour_projected_in_blocks_gives_the_bits_of_one_constraint_at_a_time(size):
+    # One colour of disjoint constraints (some degenerate, some with a pinned end) in
+    # blocks of BLOCK and a scalar tail, against the same constraints one colour each.
+    rng = np.random.default_rng(size)
+    points = rng.normal(scale=0.05, size=(2 * size, 3))
+    ends = rng.permutation(2 * size).reshape(size, 2)
+    coincident = ends[[0, -1]]
+    points[coincident[:, 1]] = points[coincident[:, 0]]
+    rest = rng.uniform(0.01, 0.05, size)
+    share_i, share_j = rng.uniform(0.0, 0.5, (2, size))
+    share_i[3] = 0.0
+    arrays = (offsets(*ends[:, 0]), offsets(*ends[:, 1]), rest, share_i, share_j)
+    x = padded(points)
+    _solve_distance_constraints(x, *arrays, np.array([0, size]))
+    one_by_one = padded(points)
+    _solve_distance_constraints(one_by_one, *arrays, np.arange(size + 1))
+    np.testing.assert_array_equal(x, one_by_one)
+    assert not np.array_equal(unpadded(x), points)
+    np.testing.assert_array_equal(unpadded(x)[coincident], points[coincident])
 
 
 def test_a_stretched_tether_is_pulled_back_to_its_length_and_a_slack_one_is_not():
