@@ -142,25 +142,7 @@ def test_a_trailing_sphere_that_holds_still_always_goes_deep(capsys):
     assert result["haptics_blind"]["trailing_mean_yield_ratio"] is None
 
 
-# Trained before the funnel had trailing episodes: at zero offset they push into the force.
-PUSHING_INTO_FORCE = {("haptic_sphere", 0), ("haptic_sphere", 2), ("force_penalty", 2)}
-
-
-def shipped_seeds(name):
-    return [
-        pytest.param(
-            seed,
-            marks=pytest.mark.xfail(
-                (name, seed) in PUSHING_INTO_FORCE,
-                reason="pushes into the force at zero offset; retrained with trailing episodes",
-                strict=True,
-            ),
-        )
-        for seed in SHIPPED_SEEDS[name]
-    ]
-
-
-@pytest.mark.parametrize("seed", shipped_seeds("haptic_sphere"))
+@pytest.mark.parametrize("seed", SHIPPED_SEEDS["haptic_sphere"])
 def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
     directory = policy_directory("haptic_sphere", seed)
     assert main(["--policy", str(directory), "--checks", "--json"]) == 0
@@ -169,7 +151,7 @@ def test_shipped_haptic_policy_meets_the_funnel_acceptance(seed, capsys):
     assert result["haptics_blind"]["behind_wall_success_rate"] < 0.5
 
 
-@pytest.mark.parametrize("seed", shipped_seeds("force_penalty"))
+@pytest.mark.parametrize("seed", SHIPPED_SEEDS["force_penalty"])
 def test_shipped_penalty_policy_meets_the_checks_that_apply(seed, capsys):
     directory = policy_directory("force_penalty", seed)
     main(["--policy", str(directory), "--checks", "--json"])

@@ -64,6 +64,11 @@ def test_train_test_mode_writes_a_loadable_policy(tmp_path, capsys):
     metadata = yaml.safe_load((tmp_path / "policy.yaml").read_text())
     assert metadata["training"]["algorithm"].startswith("TRPO")
     assert metadata["funnel_evaluation"]["success_rate"] == summary["success_rate"]
+    # A quarter of the 20 test envs run trailing episodes, and it is scored on them.
+    assert metadata["funnel"]["trailing_slots"] == 5
+    assert 0.0 <= metadata["funnel_evaluation"]["trailing_success_rate"] <= 1.0
+    source = metadata["training"]["source"]
+    assert source["commit"] is None or len(source["commit"]) == 40
     assert dut.act(np.zeros((4, 6))).shape == (4, 3)
 
 
