@@ -160,7 +160,7 @@ class FunnelTask:
 # Baseline 2. The weight is fixed by the rule in training/train.py's docstring (the smallest
 # swept weight keeping funnel success >= 0.95 with at most half the proposed policy's
 # behind-wall force), applied by training/penalty_sweep.py: results/penalty_weight/.
-PENALTY_TASK = FunnelTask(force_penalty_weight=10.0, terminate_on_deep_penetration=False)
+PENALTY_TASK = FunnelTask(force_penalty_weight=100.0, terminate_on_deep_penetration=False)
 
 
 def funnel_penetration(

@@ -48,8 +48,13 @@ task:
   max_episode_steps: 1000
   start_half_width: 0.5
   reference_step_length: 0.1
-  force_penalty_weight: 10.0
+  force_penalty_weight: 100.0
   terminate_on_deep_penetration: false
+  trailing_fraction: 0.25
+  trailing_duration: 1.2
+  trailing_min_wall_speed: 0.1
+  trailing_max_wall_speed: 1.0
+  trailing_max_start_force: 0.5
 funnel:
   shape: frustum wall, throat ring centred on the target, axis through it
   curriculum:
@@ -62,6 +67,9 @@ funnel:
       mouth_radius: 1.0
       length: 1.0
     ramp_fraction_of_iterations: 0.4
+  trailing_episodes: 'target = the sphere''s own position before every step; the sphere starts in contact,
+    the wall translates towards it (training/funnel_env.py; parameters under task: trailing_*)'
+  trailing_slots: 25
 training:
   algorithm: TRPO (sb3-contrib)
   iterations: 500
@@ -75,8 +83,12 @@ training:
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 903.3
+  wall_seconds: 546.9
   torch_threads: 1
+  source:
+    commit: a3b877420326dfd2e0eccfbde49fc490543af1e0
+    dirty: false
+  host: vm
 library_versions:
   python: 3.11.7
   numpy: 2.4.6
@@ -96,14 +108,17 @@ funnel_evaluation:
   success_rate: 1.0
   deep_penetration_rate: 0.0
   timeout_rate: 0.0
-  mean_steps_to_target: 5.03
-  mean_time_to_target: 0.503
-  mean_speed: 0.9946221306805721
-  mean_peak_force: 0.14436975121498108
-  mean_force: 0.01954588347791923
+  mean_steps_to_target: 10.415
+  mean_time_to_target: 1.0414999999999999
+  mean_speed: 0.5150411883329756
+  mean_peak_force: 0.11614423990249634
+  mean_force: 0.00945152744634909
   behind_wall_success_rate: 1.0
-  behind_wall_mean_force: 0.04913265219507359
+  behind_wall_mean_force: 0.023949607603207454
   behind_wall_share: 0.292
+  trailing_success_rate: 1.0
+  trailing_mean_force: 0.08197560698149119
+  trailing_mean_yield_ratio: 1.1080198676097908
   haptics_blind:
     success_rate: 0.71
     deep_penetration_rate: 0.29
@@ -115,3 +130,6 @@ funnel_evaluation:
     mean_force: 0.17934131371916628
     behind_wall_success_rate: 0.00684931506849315
     behind_wall_mean_force: 0.5244577220620876
+    trailing_success_rate: 0.0
+    trailing_mean_force: 0.5841785412619422
+    trailing_mean_yield_ratio: null

@@ -48,8 +48,13 @@ task:
   max_episode_steps: 1000
   start_half_width: 0.5
   reference_step_length: 0.1
-  force_penalty_weight: 10.0
+  force_penalty_weight: 100.0
   terminate_on_deep_penetration: false
+  trailing_fraction: 0.25
+  trailing_duration: 1.2
+  trailing_min_wall_speed: 0.1
+  trailing_max_wall_speed: 1.0
+  trailing_max_start_force: 0.5
 funnel:
   shape: frustum wall, throat ring centred on the target, axis through it
   curriculum:
@@ -62,6 +67,9 @@ funnel:
       mouth_radius: 1.0
       length: 1.0
     ramp_fraction_of_iterations: 0.4
+  trailing_episodes: 'target = the sphere''s own position before every step; the sphere starts in contact,
+    the wall translates towards it (training/funnel_env.py; parameters under task: trailing_*)'
+  trailing_slots: 25
 training:
   algorithm: TRPO (sb3-contrib)
   iterations: 500
@@ -75,8 +83,14 @@ training:
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 1585.8
+  wall_seconds: 623.8
   torch_threads: 1
+  source:
+    commit: f180fba7c6abbb8e66d8f23ac2285e91d25570fb
+    dirty: false
+    note: commit of branch trailing before its rebase onto main; landed as f6e0002, with the same training/,
+      models/ and tests/training/ trees
+  host: vm
 library_versions:
   python: 3.11.7
   numpy: 2.4.6
@@ -96,14 +110,17 @@ funnel_evaluation:
   success_rate: 1.0
   deep_penetration_rate: 0.0
   timeout_rate: 0.0
-  mean_steps_to_target: 5.046
-  mean_time_to_target: 0.5046
-  mean_speed: 0.9727304179415637
-  mean_peak_force: 0.1436755359172821
-  mean_force: 0.02011585862960427
+  mean_steps_to_target: 12.35
+  mean_time_to_target: 1.235
+  mean_speed: 0.5324231702812693
+  mean_peak_force: 0.1238255649805069
+  mean_force: 0.008389061525752813
   behind_wall_success_rate: 1.0
-  behind_wall_mean_force: 0.04990867272466473
+  behind_wall_mean_force: 0.022640925104831348
   behind_wall_share: 0.292
+  trailing_success_rate: 1.0
+  trailing_mean_force: 0.09215608186811187
+  trailing_mean_yield_ratio: 1.1185479605789692
   haptics_blind:
     success_rate: 0.71
     deep_penetration_rate: 0.29
@@ -115,3 +132,6 @@ funnel_evaluation:
     mean_force: 0.17934131371916628
     behind_wall_success_rate: 0.00684931506849315
     behind_wall_mean_force: 0.5244577220620876
+    trailing_success_rate: 0.0
+    trailing_mean_force: 0.5841785412619422
+    trailing_mean_yield_ratio: null

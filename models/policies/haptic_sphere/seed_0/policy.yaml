@@ -50,6 +50,11 @@ task:
   reference_step_length: 0.1
   force_penalty_weight: 0.0
   terminate_on_deep_penetration: true
+  trailing_fraction: 0.25
+  trailing_duration: 1.2
+  trailing_min_wall_speed: 0.1
+  trailing_max_wall_speed: 1.0
+  trailing_max_start_force: 0.5
 funnel:
   shape: frustum wall, throat ring centred on the target, axis through it
   curriculum:
@@ -62,6 +67,9 @@ funnel:
       mouth_radius: 1.0
       length: 1.0
     ramp_fraction_of_iterations: 0.4
+  trailing_episodes: 'target = the sphere''s own position before every step; the sphere starts in contact,
+    the wall translates towards it (training/funnel_env.py; parameters under task: trailing_*)'
+  trailing_slots: 25
 training:
   algorithm: TRPO (sb3-contrib)
   iterations: 500
@@ -75,8 +83,15 @@ training:
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 559.5
+  wall_seconds: 1514.4
   torch_threads: 1
+  source:
+    commit: 50b9c9db390c6056e2e1e2015a48c66e4d07b28b
+    dirty: false
+    note: commit of branch trailing before its rebase onto main; landed as de6745f, whose only other training/
+      change is main's trpo_learner refactor (05e0028, the same TRPO arguments); train.py --test gives
+      bit-identical weights from both
+  host: vm
 library_versions:
   python: 3.11.7
   numpy: 2.4.6
@@ -96,14 +111,17 @@ funnel_evaluation:
   success_rate: 1.0
   deep_penetration_rate: 0.0
   timeout_rate: 0.0
-  mean_steps_to_target: 4.734
-  mean_time_to_target: 0.47340000000000004
-  mean_speed: 0.9992273731449826
-  mean_peak_force: 0.20731531083583832
-  mean_force: 0.07379382876981434
+  mean_steps_to_target: 5.035
+  mean_time_to_target: 0.5035000000000001
+  mean_speed: 0.9502374477185397
+  mean_peak_force: 0.17025640606880188
+  mean_force: 0.03610867725543085
   behind_wall_success_rate: 1.0
-  behind_wall_mean_force: 0.21215602267041528
+  behind_wall_mean_force: 0.10144459488328002
   behind_wall_share: 0.292
+  trailing_success_rate: 1.0
+  trailing_mean_force: 0.1018766983264859
+  trailing_mean_yield_ratio: 1.0922568537236894
   haptics_blind:
     success_rate: 0.71
     deep_penetration_rate: 0.29
@@ -115,3 +133,6 @@ funnel_evaluation:
     mean_force: 0.17934131371916628
     behind_wall_success_rate: 0.00684931506849315
     behind_wall_mean_force: 0.5244577220620876
+    trailing_success_rate: 0.0
+    trailing_mean_force: 0.5841785412619422
+    trailing_mean_yield_ratio: null

@@ -50,6 +50,11 @@ task:
   reference_step_length: 0.1
   force_penalty_weight: 0.0
   terminate_on_deep_penetration: true
+  trailing_fraction: 0.25
+  trailing_duration: 1.2
+  trailing_min_wall_speed: 0.1
+  trailing_max_wall_speed: 1.0
+  trailing_max_start_force: 0.5
 funnel:
   shape: frustum wall, throat ring centred on the target, axis through it
   curriculum:
@@ -62,6 +67,9 @@ funnel:
       mouth_radius: 1.0
       length: 1.0
     ramp_fraction_of_iterations: 0.4
+  trailing_episodes: 'target = the sphere''s own position before every step; the sphere starts in contact,
+    the wall translates towards it (training/funnel_env.py; parameters under task: trailing_*)'
+  trailing_slots: 25
 training:
   algorithm: TRPO (sb3-contrib)
   iterations: 500
@@ -75,8 +83,12 @@ training:
   critic_batch_size: 1000
   n_critic_updates: 10
   critic_learning_rate: 0.001
-  wall_seconds: 474.7
+  wall_seconds: 519.8
   torch_threads: 1
+  source:
+    commit: a3b877420326dfd2e0eccfbde49fc490543af1e0
+    dirty: false
+  host: vm
 library_versions:
   python: 3.11.7
   numpy: 2.4.6
@@ -96,14 +108,17 @@ funnel_evaluation:
   success_rate: 1.0
   deep_penetration_rate: 0.0
   timeout_rate: 0.0
-  mean_steps_to_target: 4.652
-  mean_time_to_target: 0.46520000000000006
-  mean_speed: 0.9978732581238471
-  mean_peak_force: 0.2099492996931076
-  mean_force: 0.08850076834171895
+  mean_steps_to_target: 4.847
+  mean_time_to_target: 0.4847000000000001
+  mean_speed: 0.967441799327658
+  mean_peak_force: 0.19965440034866333
+  mean_force: 0.05728644971065801
   behind_wall_success_rate: 1.0
-  behind_wall_mean_force: 0.24510668661675175
+  behind_wall_mean_force: 0.1671089118521865
   behind_wall_share: 0.292
+  trailing_success_rate: 1.0
+  trailing_mean_force: 0.11658203939786685
+  trailing_mean_yield_ratio: 1.0771296541223156
   haptics_blind:
     success_rate: 0.71
     deep_penetration_rate: 0.29
@@ -115,3 +130,6 @@ funnel_evaluation:
     mean_force: 0.17934131371916628
     behind_wall_success_rate: 0.00684931506849315
     behind_wall_mean_force: 0.5244577220620876
+    trailing_success_rate: 0.0
+    trailing_mean_force: 0.5841785412619422
+    trailing_mean_yield_ratio: null
