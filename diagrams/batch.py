@@ -16,6 +16,11 @@ Backends: `local` runs worker processes (spawn context) on this machine; `ray` r
 the same trial function as Ray tasks on an existing cluster (`address`) or on a local
 one. The trial function is any picklable module-level callable `trial_fn(spec) -> dict`
 returning at least `RESULT_FIELDS`; the default runs the real dressing trial.
+
+Each record carries `code`, the fingerprint of the code that ran it
+(`diagrams.provenance`), and `commit` where git is at hand. A rerun into a directory whose
+records came from other code is refused unless `allow_code_change` is given; the
+summary then counts the records of each fingerprint.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from diagrams.provenance import code_fingerprint, git_commit
 from diagrams.records import as_json
 
 TRIALS_FILE = "trials.jsonl"
@@ -418,13 +424,15 @@ def run_batch(
     address: str | None = None,
     trial_timeout: float = 300.0,
     progress: bool = True,
+    allow_code_change: bool = False,
 ) -> list[dict]:
     """Run the specs not yet recorded in `out_dir/trials.jsonl`; the records of all specs,
     in the order of `specs`.
 
     workers: processes (local) or Ray tasks in flight (ray). trial_timeout [s]: wall-clock
     limit of one trial. address: Ray cluster address (None: the initialized Ray, else a
-    local cluster of `workers` CPUs).
+    local cluster of `workers` CPUs). allow_code_change: add trials to a directory whose
+    records were made by other code (see the module docstring); refused otherwise.
     """
     if backend not in BACKENDS:
         raise BatchError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
@@ -437,13 +445,22 @@ def run_batch(
     keys = [spec.key for spec in specs]
     if len(set(keys)) != len(keys):
         raise BatchError("the batch repeats a trial spec")
+    code, commit = code_fingerprint(), git_commit()
     journal = TrialJournal(Path(out_dir))
     try:
         todo = [spec for spec in specs if spec.key not in journal.records]
         done = [journal.records[key] for key in keys if key in journal.records]
+        other_code = sorted({str(record.get("code")) for record in done} - {code})
+        if todo and other_code and not allow_code_change:
+            raise BatchError(
+                f"{journal.path} holds trials made by other code (fingerprint "
+                f"{', '.join(other_code)}; this code is {code}): write to a new output "
+                "directory, or pass --allow-code-change to add to them"
+            )
         bar = _ProgressBar(len(specs), done, enabled=progress)
 
         def finish(record: dict) -> None:
+            record = {**record, "code": code, "commit": commit}
             journal.append(record)
             bar.update(record)
 

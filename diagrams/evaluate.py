@@ -61,7 +61,7 @@ def evaluate(
     specs: Sequence[TrialSpec], out_dir: Path | str, *, sweep: bool, config: dict, **batch_options
 ) -> dict:
     """Run the batch (`diagrams.batch.run_batch`, which takes `batch_options`: trial_fn,
-    workers, backend, address, trial_timeout, progress) and write its reports
+    workers, backend, address, trial_timeout, progress, allow_code_change) and write its reports
     (`diagrams.report.write_reports`); the summary."""
     start = time.perf_counter()
     if batch_options.get("trial_fn", run_dressing_trial) is run_dressing_trial:
@@ -145,6 +145,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--json", action="store_true", help="print the summary as one line")
     parser.add_argument(
+        "--allow-code-change",
+        action="store_true",
+        help="add trials to an output directory whose records other code made (refused "
+        "otherwise; the summary counts the records of each code fingerprint)",
+    )
+    parser.add_argument(
         "--trial-timeout",
         type=float,
         default=300.0,
@@ -225,6 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             backend=args.backend,
             address=args.address,
             trial_timeout=args.trial_timeout,
+            allow_code_change=args.allow_code_change,
         )
     except (BatchError, ScenarioError) as error:
         parser.error(str(error))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import statistics
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -182,6 +183,7 @@ def write_reports(
         "trials": len(records),
         "run_wall_seconds": run_wall_seconds,
         "trial_wall_seconds_total": sum(record["wall_seconds"] or 0.0 for record in records),
+        "code": dict(Counter(str(record.get("code")) for record in records).most_common()),
         "cells": cells,
     }
     summary["errors"] = error_messages(records)
@@ -201,7 +203,11 @@ def write_reports(
         ]
         table = table1_markdown(cells, config)
     (out_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
-    (out_dir / TABLE_FILE).write_text("\n".join([table, *_errors_markdown(summary["errors"])]))
+    code = ", ".join(f"`{name}` ({count} trials)" for name, count in summary["code"].items())
+    provenance = f"\nCode fingerprint (`diagrams/provenance.py`): {code}.\n"
+    (out_dir / TABLE_FILE).write_text(
+        "\n".join([table, provenance, *_errors_markdown(summary["errors"])])
+    )
     return summary
 
 

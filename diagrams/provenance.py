@@ -1,0 +1,66 @@
+"""Which code produced a trial: a fingerprint of every file that decides a trial's outcome.
+
+A batch tags each record with the fingerprint of the code that ran it and refuses to add
+trials to an output directory whose records came from other code, so a resumed run (the
+protocol's runs go on over several sessions) never pools trials of two versions of the
+physics, the policies, the garments or the tasks without saying so.
+
+The fingerprint covers `systems/`, `models/` (code, policies, garments, fabrics, limbs),
+`diagrams/` (the trial, the scenarios and their YAML) and the shipped F_max records
+`results/f_max/*.json`; it leaves out what only presents finished records
+(`diagrams/report.py`) and compiled caches. It is read from the files themselves, so it
+works in a clone without git; `git_commit` adds the commit where git is at hand.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+FINGERPRINTED = ("systems", "models", "diagrams", "results/f_max")
+PRESENTATION_ONLY = frozenset({"diagrams/report.py"})
+_SKIPPED_PARTS = frozenset({"__pycache__", ".pytest_cache"})
+_SKIPPED_SUFFIXES = (".pyc", ".nbi", ".nbc")
+
+
+def fingerprinted_files(root: Path = REPO_ROOT) -> list[Path]:
+    """The files the fingerprint reads, as paths relative to `root`, sorted."""
+    files = []
+    for top in FINGERPRINTED:
+        for path in (root / top).rglob("*"):
+            relative = path.relative_to(root)
+            if (
+                path.is_file()
+                and not _SKIPPED_PARTS.intersection(relative.parts)
+                and not path.name.endswith(_SKIPPED_SUFFIXES)
+                and relative.as_posix() not in PRESENTATION_ONLY
+                and (top != "results/f_max" or path.suffix == ".json")
+            ):
+                files.append(relative)
+    return sorted(files, key=Path.as_posix)
+
+
+def code_fingerprint(root: Path = REPO_ROOT) -> str:
+    """16 hex digits of a SHA-256 over the paths and contents of `fingerprinted_files`."""
+    digest = hashlib.sha256()
+    for relative in fingerprinted_files(root):
+        digest.update(relative.as_posix().encode() + b"\0")
+        digest.update((root / relative).read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def git_commit(root: Path = REPO_ROOT) -> str | None:
+    """`git describe --always --dirty` of `root`, or None where git or the repository is absent."""
+    try:
+        result = subprocess.run(
+            ["git", "-C", str(root), "describe", "--always", "--dirty", "--abbrev=12"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return result.stdout.strip() or None

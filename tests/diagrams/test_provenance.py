@@ -1,0 +1,65 @@
+"""The code fingerprint: which files it reads, what changes it, and how a batch uses it."""
+
+import json
+
+import pytest
+
+from diagrams.batch import BatchError, TrialSpec, run_batch
+from diagrams.provenance import code_fingerprint, fingerprinted_files
+from tests.diagrams.fake_trials import fake_trial
+
+
+def _tree(root):
+    for name, text in {
+        "systems/cloth.py": "STEP = 1\n",
+        "models/fabrics.py": "K = 2\n",
+        "diagrams/scenarios.yaml": "tube: {}\n",
+        "diagrams/report.py": "# presentation\n",
+        "results/f_max/tube.json": "{}\n",
+        "results/f_max/README.md": "notes\n",
+        "systems/__pycache__/cloth.cpython-311.pyc": "bytes",
+    }.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+
+
+def test_fingerprint_reads_the_trial_code_and_not_its_presentation(tmp_path):
+    _tree(tmp_path)
+    names = [path.as_posix() for path in fingerprinted_files(tmp_path)]
+    assert names == [
+        "diagrams/scenarios.yaml",
+        "models/fabrics.py",
+        "results/f_max/tube.json",
+        "systems/cloth.py",
+    ]
+    before = code_fingerprint(tmp_path)
+    (tmp_path / "diagrams/report.py").write_text("# another plot\n")
+    (tmp_path / "results/f_max/README.md").write_text("more notes\n")
+    assert code_fingerprint(tmp_path) == before
+    (tmp_path / "models/fabrics.py").write_text("K = 3\n")
+    assert code_fingerprint(tmp_path) != before
+
+
+def _specs(count):
+    return [TrialSpec("tube", "linear", index, seed=index) for index in range(count)]
+
+
+def test_records_carry_the_code_and_other_code_is_not_resumed(tmp_path, monkeypatch):
+    run_batch(_specs(2), tmp_path, trial_fn=fake_trial, workers=1, progress=False)
+    records = [json.loads(line) for line in (tmp_path / "trials.jsonl").read_text().splitlines()]
+    assert {record["code"] for record in records} == {code_fingerprint()}
+    monkeypatch.setattr("diagrams.batch.code_fingerprint", lambda: "0123456789abcdef")
+    # Nothing left to run: the records are reported as they are.
+    assert len(run_batch(_specs(2), tmp_path, trial_fn=fake_trial, progress=False)) == 2
+    with pytest.raises(BatchError, match="other code"):
+        run_batch(_specs(3), tmp_path, trial_fn=fake_trial, workers=1, progress=False)
+    records = run_batch(
+        _specs(3),
+        tmp_path,
+        trial_fn=fake_trial,
+        workers=1,
+        progress=False,
+        allow_code_change=True,
+    )
+    assert [record["code"] for record in records][-1] == "0123456789abcdef"
