@@ -3,15 +3,17 @@
     python diagrams/calibrate.py --task T [--garment FILE.yaml] [--scenario_text YAML] --json
 
 prints one line `{"task", "garment", "f_max", "f_max_spread", "sites", "limit", ...}`:
-`f_max` [N] the garment's F_max from `diagrams.probe` (no controller takes part),
-`f_max_spread` [N] the lowest and highest value of a site that tore, `sites` every site's
-value, limit and where it was reached, `limit` the limit that decided (`strain` or
-`punch_through`, see `diagrams.probe`), `sites_torn`, `no_tear_sites` and
-`no_tear_forces` [N] (sites that reached the probe's cap intact, left out of F_max),
-`max_jaw_strain` [-] (the largest strain at the pins, never a tear), `cache_key` and
-`source` (`computed`, `cache` or `shipped`). If no site tore, the probe cannot give this
-garment an F_max: the command exits with status 2 and one line saying so (`--out` still
-writes the record, `f_max` null), and trials of it need an explicit `f_max`.
+`f_max` [N] the garment's F_max from `diagrams.probe` (no controller takes part): the
+ball burst test of the garment's fabric at the garment's resolution (`probe.burst_test`,
+the probe module's step 7), `f_max_spread` [N] the lowest and highest value of a burst
+site that tore, `sites` every burst site's value, limit and where it was reached, `limit`
+the limit that decided (`strain` or `punch_through`), `specimen` the burst specimen's
+spacing and clamp radius [m], and `hanging_garment` the hanging garment's own probe
+(steps 1-6: its sites, `sites_torn`, `no_tear_sites`, `no_tear_forces` [N] and
+`max_jaw_strain` [-]), reported beside F_max; `cache_key` and `source` (`computed`,
+`cache` or `shipped`). If the burst specimen does not tear, the command exits with status
+2 and one line saying so (`--out` still writes the record, `f_max` null), and trials of
+that garment need an explicit `f_max`.
 
 What is probed: the scenario's garment posed as the scenario poses it (translation and
 rotation; the tube task's random orientation is left out, so the garment hangs in its
@@ -72,17 +74,21 @@ SHIPPED_DIR = REPO_ROOT / "results" / "f_max"
 # visualizer and the numpy reference are not used; binning one sensor is a sum).
 CODE_FILES = ("systems/cloth*.py", "models/fabrics.py", "diagrams/probe.py")
 CODE_EXCLUDED = ("systems/cloth_visualizer.py", "systems/cloth_reference.py")
-# `rule` names the probe's and the tear measure's rule (2: push to tearing, the jaw-break
-# rule; 1 was the 0.2 m depth cap on all edges), so that no record of another rule is
-# reused even where the code fingerprint would not tell them apart.
+# `rule` names the probe's and the tear measure's rule (3: F_max from the burst test, the
+# hanging garment reported beside it; 2 took the hanging garment's torn sites; 1 capped the
+# push at 0.2 m), so that no record of another rule is reused even where the code
+# fingerprint would not tell them apart.
 PROTOCOL = {
-    "rule": 2,
+    "rule": 3,
     "speed": probe.PROBE_SPEED,
     "approach_gap": probe.APPROACH_GAP,
     "max_depth": probe.MAX_DEPTH,
     "body_sites": probe.BODY_SITES,
     "settle_time": probe.SETTLE_TIME,
     "punch_through_fraction": probe.PUNCH_THROUGH_FRACTION,
+    "burst_clamp_ratio": probe.BURST_CLAMP_RATIO,
+    "burst_min_edges": probe.BURST_MIN_EDGES,
+    "burst_sites": probe.BURST_SITES,
 }
 RECORD_FIELDS = (
     "task",
@@ -305,17 +311,16 @@ def _stderr(message: str) -> None:
 
 
 class NoTearError(ScenarioError):
-    """No probe site tore the garment: it has no F_max from the probe. `record` is the
-    probe record that says so (`f_max` None, `limit` `no_tear`)."""
+    """The burst test did not tear the garment's fabric: it has no F_max from the probe.
+    `record` is the probe record that says so (`f_max` None, `limit` `no_tear`)."""
 
     def __init__(self, record: dict):
         self.record = record
         super().__init__(
-            f"the probe test could not tear garment {record['garment']!r} (task "
-            f"{record['task']}): none of its {len(record['sites'])} sites tore within "
-            f"{probe.MAX_DEPTH} m (forces borne intact: "
-            f"{', '.join(f'{force:.3g}' for force in record['no_tear_forces'])} N), so it "
-            "has no F_max from the probe; give an explicit `f_max` [N] in the scenario"
+            f"the burst test could not tear the fabric of garment {record['garment']!r} "
+            f"(task {record['task']}) within {probe.MAX_DEPTH} m at any of its "
+            f"{len(record['sites'])} sites, so it has no F_max from the probe; give an "
+            "explicit `f_max` [N] in the scenario"
         )
 
 
@@ -342,7 +347,7 @@ def probe_record(scenario: Scenario, *, use_cache: bool = True, progress=_stderr
             f"probe test (key {key}, cache {path.parent})"
         )
     try:
-        result = probe.probe_garment(
+        hanging = probe.probe_garment(
             setup.vertices,
             setup.faces,
             setup.pinned,
@@ -353,6 +358,10 @@ def probe_record(scenario: Scenario, *, use_cache: bool = True, progress=_stderr
             setup.limit_strain,
             progress=None if progress is None else (lambda text: progress(f"  {text}")),
         )
+        if progress is not None:
+            progress("  burst test of the garment's fabric")
+        spacing = probe.median_edge_length(setup.vertices, setup.faces)
+        burst, specimen = probe.burst_test(setup.params, spacing, setup.radius, setup.limit_strain)
     except (RuntimeError, ValueError) as error:
         raise ScenarioError(
             f"the probe test cannot measure F_max of garment {setup.garment!r}: {error}; "
@@ -361,7 +370,14 @@ def probe_record(scenario: Scenario, *, use_cache: bool = True, progress=_stderr
     record = {
         "task": setup.task,
         "garment": setup.garment,
-        **result.summary(),
+        **burst.summary(),
+        "specimen": {
+            "spacing": specimen.spacing,
+            "clamp_radius": specimen.clamp_radius,
+            "particles": len(specimen.vertices),
+            "clamped": len(specimen.pinned),
+        },
+        "hanging_garment": hanging.summary(),
         "cache_key": key,
         "probe_radius": setup.radius,
         "limit_strain": setup.limit_strain,
@@ -436,10 +452,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(record))
     else:
         low, high = record["f_max_spread"]
+        hanging = record["hanging_garment"]
         print(
             f"{record['task']} / {record['garment']}: F_max = {record['f_max']:.3f} N "
-            f"(sites {low:.3f}-{high:.3f} N, {record['sites_torn']} sites torn, "
-            f"{record['no_tear_sites']} no_tear, limit {record['limit']}; "
+            f"(burst sites {low:.3f}-{high:.3f} N, limit {record['limit']}; hanging garment: "
+            f"{hanging['sites_torn']} sites torn, {hanging['no_tear_sites']} no_tear; "
             f"{record['source']}, key {record['cache_key']})"
         )
     return 0

@@ -61,12 +61,37 @@ Protocol (fixed before any garment was measured; the same for every garment):
    the largest force each bore. (Until this rule, a site reaching a 0.2 m cap reported
    that depth's largest force as a lower bound, which decided every garment, while the
    intact garments bore more in trials.)
-6. The garment's F_max is the lower median over the sites that tore (`strain` or
+6. The hanging garment's result: the lower median over the sites that tore (`strain` or
    `punch_through`: the site value at index (n - 1) // 2 of the sorted values: an actual
    site's value, so its deciding limit is well defined; for an even count it is the more
-   conservative middle value); the spread is the lowest and highest of those. `limit` is
-   that median site's limit. Where no site tore, the garment has no F_max from the probe
-   (`f_max` None, `limit` `no_tear`), and a trial must be given one explicitly.
+   conservative middle value), the spread (lowest and highest of those) and that median
+   site's limit; None (`no_tear`) where no site tore. It is reported beside F_max, not
+   used as F_max (step 7).
+7. F_max is the burst test's, on every garment (`burst_test`). On the shipped garments
+   the hanging garment slides off the probe before it tears at most sites (5 of 8
+   garments tore at no site within 1 m, results/f_max/README.md), so steps 1-6 do not
+   measure "the maximum contact force that can be exerted on the cloth without tearing
+   it" on most garments; where a limb loads cloth to tearing in a trial, it holds the
+   cloth (caught on the limb, trapped between limb and pins) rather than letting it slide.
+   The textile test of the force that a held fabric bears under a ball is the ball burst
+   test (ASTM D3787), and it is run here on the garment's own fabric, solver settings and
+   mesh resolution, with the garment's probe:
+   - the specimen: a horizontal square sheet (`sheet_mesh`) with the garment's median
+     rest edge length as its spacing, clamped (pinned) at every particle at or beyond
+     the clamp radius from its centre: `BURST_CLAMP_RATIO` (44.45 / 25.4, ASTM D3787's
+     clamp ring inner diameter over its ball diameter) times the probe radius, and at
+     least `BURST_MIN_EDGES` (3) edges, so that the free disc has an interior at any
+     resolution; two more rows of clamped particles outside it;
+   - it settles under gravity for `SETTLE_TIME`; then `BURST_SITES` (3) sites, the
+     particle nearest the centre and its neighbours one edge along +x and +y (the sheet's
+     alternating diagonals make them differ), are each pushed straight down by steps 3-4
+     (same speed, gap, cap, tear measure and jaw-break rule, so the clamp's own edges
+     never decide);
+   - F_max is the lower median over the burst sites that tore, the spread their lowest
+     and highest, `limit` the median site's. A specimen that does not tear within the
+     cap has no F_max (an error: a clamped fabric must tear).
+   This rule (3) replaced rule 2 (F_max from the hanging garment's sites) before any
+   trial was run under either.
 
 An unstable cloth (the stepper reports it) is an error, never a result.
 """
@@ -78,7 +103,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.garments.generators import sheet_mesh
 from systems.cloth import STATUS_OK, ClothParams, ClothStepper
+from systems.cloth_topology import mesh_edges
 from systems.force_binner import bin_contact_forces
 
 # [m/s] probe speed; [m] its surface's distance from the site vertex at the start; [m]
@@ -92,6 +119,11 @@ SETTLE_TIME = 2.0
 # Punch-through: the cloth surface within this fraction of the probe radius of its centre.
 PUNCH_THROUGH_FRACTION = 0.5
 LIMITS = ("strain", "punch_through", "no_tear")
+# The burst test (module docstring, step 7): ASTM D3787's clamp ring inner diameter over
+# its ball diameter; the fewest edges across the clamp radius; sites per specimen.
+BURST_CLAMP_RATIO = 44.45 / 25.4
+BURST_MIN_EDGES = 3
+BURST_SITES = 3
 TEARS = ("strain", "punch_through")
 
 
@@ -496,3 +528,81 @@ def garment_result(curves: list[ProbeCurve], skipped: list[str]) -> ProbeResult:
         curves=curves,
         skipped=skipped,
     )
+
+
+def median_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Median rest length [m] of the mesh's edges (vertices (N, 3) [m], faces (F, 3))."""
+    edges = mesh_edges(np.asarray(faces, dtype=np.int64))
+    vertices = np.asarray(vertices, dtype=np.float64)
+    return float(np.median(np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)))
+
+
+@dataclass(frozen=True)
+class BurstSpecimen:
+    """The burst test's clamped sheet (module docstring, step 7): vertices (N, 3) [m]
+    (horizontal, centred on the origin), faces (F, 3), pinned (P,) the clamped particles,
+    clamp_radius [m], spacing [m] (the edge length) and the pushed `sites` (vertex indices)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    pinned: np.ndarray
+    clamp_radius: float
+    spacing: float
+    sites: tuple[int, ...]
+
+
+def burst_specimen(spacing: float, radius: float) -> BurstSpecimen:
+    """The clamped specimen for a probe of `radius` [m] on a mesh of edge `spacing` [m]."""
+    if not (spacing > 0 and radius > 0):
+        raise ValueError(f"spacing and radius must be > 0 [m], got {spacing}, {radius}")
+    clamp_radius = max(BURST_CLAMP_RATIO * radius, BURST_MIN_EDGES * spacing)
+    half_count = math.ceil(clamp_radius / spacing - 1e-9) + 2
+    columns = 2 * half_count + 1
+    vertices, faces = sheet_mesh(columns, columns, spacing)
+    vertices = vertices - vertices[half_count * columns + half_count]
+    horizontal = np.linalg.norm(vertices[:, :2], axis=1)
+    pinned = np.flatnonzero(horizontal >= clamp_radius - 1e-9 * spacing)
+    centre = half_count * columns + half_count
+    return BurstSpecimen(
+        vertices, faces, pinned, clamp_radius, spacing, (centre, centre + 1, centre + columns)
+    )
+
+
+def burst_test(
+    params: ClothParams,
+    spacing: float,
+    radius: float,
+    limit_strain: float,
+    *,
+    settle_time: float = SETTLE_TIME,
+    max_depth: float = MAX_DEPTH,
+    speed: float = PROBE_SPEED,
+    backend: str = "numba",
+) -> tuple[ProbeResult, BurstSpecimen]:
+    """The ball burst test of the module docstring (step 7) on a specimen of the fabric
+    and solver of `params`, meshed at `spacing` [m], with a probe of `radius` [m]; its
+    result (F_max [N] of the burst sites that tore) and the specimen.
+
+    Raises ValueError for a non-positive size or limit strain; RuntimeError if the cloth
+    becomes unstable.
+    """
+    if not limit_strain > 0:
+        raise ValueError(f"limit strain must be > 0, got {limit_strain}")
+    specimen = burst_specimen(spacing, radius)
+    stepper = ClothStepper(specimen.vertices, specimen.faces, specimen.pinned, params, backend)
+    settle(stepper, settle_time, np.array([0.0, 0.0, 10.0 * (specimen.clamp_radius + radius)]))
+    settled = (stepper.positions.copy(), stepper.velocities.copy())
+    curves = [
+        probe_site(
+            stepper,
+            settled,
+            specimen.faces,
+            ProbeSite(f"burst:{k}", vertex, (0.0, 0.0, -1.0)),
+            radius,
+            limit_strain,
+            max_depth=max_depth,
+            speed=speed,
+        )
+        for k, vertex in enumerate(specimen.sites)
+    ]
+    return garment_result(curves, []), specimen

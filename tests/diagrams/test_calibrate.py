@@ -135,20 +135,36 @@ def test_calibrate_prints_a_readable_line_and_writes_a_shippable_record(capsys, 
     assert calibrate.valid_record(record, cache_key(probe_setup(small_tube_scenario())))
 
 
-def test_a_garment_no_probe_site_tears_exits_2_with_one_line_and_needs_an_explicit_f_max(
-    capsys, tmp_path
+def test_f_max_is_the_burst_tests_and_the_hanging_garment_is_reported_beside_it():
+    record = probe_record(small_tube_scenario(tearing=""), progress=None)
+    assert record["f_max"] > 0 and record["limit"] in ("strain", "punch_through")
+    assert [site["site"] for site in record["sites"]] == ["burst:0", "burst:1", "burst:2"]
+    assert record["specimen"]["clamp_radius"] >= 1.75 * record["probe_radius"]
+    hanging = record["hanging_garment"]
+    # The coarse tube slides off the probe at its fabric's limit strain: reported only.
+    assert hanging["f_max"] is None and hanging["sites_torn"] == 0
+    assert hanging["no_tear_sites"] == len(hanging["sites"]) > 0
+
+
+def test_a_fabric_the_burst_test_cannot_tear_exits_2_and_needs_an_explicit_f_max(
+    capsys, tmp_path, monkeypatch
 ):
+    # A 2 mm cap: the specimen cannot reach its limit strain (a new key: another protocol).
+    monkeypatch.setitem(calibrate.PROTOCOL, "max_depth", 0.002)
+    for name in ("burst_test", "probe_garment"):
+        measure = getattr(calibrate.probe, name)
+        monkeypatch.setattr(
+            calibrate.probe, name, lambda *a, _m=measure, **k: _m(*a, **k, max_depth=0.002)
+        )
     out = tmp_path / "tube.json"
     code = calibrate.main(["--task", "tube", "--scenario_text", COARSE_TUBE, "--out", str(out)])
     assert code == 2
     error = capsys.readouterr().err.strip().splitlines()[-1]
-    assert error.startswith("calibrate.py: error: the probe test could not tear garment")
+    assert error.startswith("calibrate.py: error: the burst test could not tear the fabric")
     assert "explicit `f_max`" in error
     record = json.loads(out.read_text())  # shipped, so a fresh clone need not probe it
     assert (record["f_max"], record["limit"], record["f_max_spread"]) == (None, "no_tear", [])
-    assert record["sites_torn"] == 0 and record["no_tear_sites"] == len(record["sites"]) > 0
     assert all(site["limit"] == "no_tear" for site in record["sites"])
-    assert len(record["no_tear_forces"]) == record["no_tear_sites"]
     scenario = small_tube_scenario(tearing="")
     with pytest.raises(calibrate.NoTearError, match="could not tear"):
         garment_f_max(scenario, progress=None)  # from the cache, at once

@@ -4,11 +4,16 @@ import numpy as np
 import pytest
 
 from diagrams.probe import (
+    BURST_CLAMP_RATIO,
+    BURST_MIN_EDGES,
     ProbeCurve,
     ProbeSite,
+    burst_specimen,
+    burst_test,
     choose_sites,
     garment_result,
     lower_median,
+    median_edge_length,
     nearest_triangle,
     probe_garment,
     probe_site,
@@ -207,31 +212,56 @@ def test_bad_probe_arguments_are_rejected():
         probe_garment(vertices, faces, top, ClothParams(), {}, [], 0.03, -1.0)
 
 
-def centre_f_max(columns: int, spacing: float) -> float:
-    """F_max [N] of a 3 cm probe pressed into the centre of a clamped patch (a ball-burst
-    test) of the default fabric at its limit strain."""
-    vertices, faces, border = clamped_patch(columns, spacing)
+@pytest.mark.parametrize("spacing, radius", [(0.02, 0.03), (0.05, 0.03), (0.0157, 0.08)])
+def test_the_burst_specimen_is_clamped_at_the_astm_ring_or_three_edges(spacing, radius):
+    dut = burst_specimen(spacing, radius)
+    assert dut.clamp_radius == pytest.approx(
+        max(BURST_CLAMP_RATIO * radius, BURST_MIN_EDGES * spacing)
+    )
+    horizontal = np.linalg.norm(dut.vertices[:, :2], axis=1)
+    clamped = np.zeros(len(dut.vertices), dtype=bool)
+    clamped[dut.pinned] = True
+    assert np.all(clamped == (horizontal >= dut.clamp_radius - 1e-9))
+    assert np.all(dut.vertices[:, 2] == 0.0)
+    # At least two rows of clamped particles beyond the ring, on every side.
+    assert horizontal[clamped].max() >= dut.clamp_radius + 2 * spacing - 1e-9
+    sites = np.array(dut.sites)
+    assert len(set(dut.sites)) == 3 and not clamped[sites].any()
+    assert horizontal[sites].max() == pytest.approx(spacing)
+    assert median_edge_length(dut.vertices, dut.faces) == pytest.approx(spacing)
+
+
+def test_the_burst_test_tears_a_clamped_fabric_by_strain_and_is_deterministic():
     params = ClothParams(self_collision=False)
-    stepper = ClothStepper(vertices, faces, border, params)
-    settle(stepper, 0.5, np.array([50.0, 50.0, 50.0]))
-    settled = (stepper.positions.copy(), stepper.velocities.copy())
-    centre = int(np.argmin(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))
-    # The patch lies in the x-z plane: pressed along its normal.
-    site = ProbeSite("body:0", centre, (0.0, 1.0, 0.0))
-    curve = probe_site(stepper, settled, faces, site, 0.03, params.material.limit_strain)
-    assert curve.limit == "strain"
-    return curve.f_max
+    dut, specimen = burst_test(params, 0.03, 0.03, params.material.limit_strain)
+    again, _ = burst_test(params, 0.03, 0.03, params.material.limit_strain)
+    assert dut.f_max == again.f_max and dut.limit == "strain"
+    assert [curve.limit for curve in dut.curves] == ["strain"] * 3
+    pinned = set(specimen.pinned.tolist())
+    for curve in dut.curves:
+        assert not pinned.intersection(curve.limit_element), "the clamp never decides"
+        assert curve.f_max > 0 and curve.depth > 0
+    assert dut.f_max_spread[0] <= dut.f_max <= dut.f_max_spread[1]
+
+
+def test_bad_burst_arguments_are_rejected():
+    with pytest.raises(ValueError, match="spacing and radius"):
+        burst_specimen(0.0, 0.03)
+    with pytest.raises(ValueError, match="limit strain"):
+        burst_test(ClothParams(), 0.03, 0.03, 0.0)
 
 
 @pytest.mark.xfail(
-    reason="the cloth's probe force still depends on the mesh at the chosen 40 substeps: "
-    "the knit patch tears (strain, away from the pins) at 6.5 and 6.2 cm past contact but "
-    "at 2.79 N at 3 cm and 2.23 N at 1.5 cm (-20%)",
+    reason="the burst F_max of one fabric still depends on the mesh at 40 substeps: the "
+    "knit specimen tears by strain at 1.557 N meshed at 2 cm and 1.344 N at 1 cm (-14%)",
     strict=False,
 )
 def test_same_fabric_gives_the_same_f_max_at_two_resolutions():
-    # The same 30 cm patch meshed at 3 cm and at 1.5 cm.
-    assert centre_f_max(21, 0.015) == pytest.approx(centre_f_max(11, 0.03), rel=0.1)
+    params = ClothParams(self_collision=False)
+    limit = params.material.limit_strain
+    coarse, _ = burst_test(params, 0.02, 0.03, limit)
+    fine, _ = burst_test(params, 0.01, 0.03, limit)
+    assert fine.f_max == pytest.approx(coarse.f_max, rel=0.1)
 
 
 def test_every_probe_starts_out_of_the_cloth():
