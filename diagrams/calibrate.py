@@ -42,14 +42,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import hashlib
-import io
 import json
 import math
 import os
 import subprocess
 import sys
 import tempfile
-import tokenize
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from diagrams import probe
+from diagrams.provenance import source_digest
 from diagrams.scenarios import (
     Scenario,
     ScenarioError,
@@ -174,26 +173,13 @@ def probe_setup(scenario: Scenario) -> ProbeSetup:
 
 
 def code_fingerprint() -> str:
-    """SHA-256 of the tokens of the code the probe's force depends on (`CODE_FILES`),
+    """`provenance.source_digest` of the code the probe's force depends on (`CODE_FILES`),
     comments, blank lines and docstrings left out, so that rewording them keeps a key."""
-    digest = hashlib.sha256()
     paths = sorted(
         {path for pattern in CODE_FILES for path in REPO_ROOT.glob(pattern)}
         - {REPO_ROOT / name for name in CODE_EXCLUDED}
     )
-    skipped = {tokenize.COMMENT, tokenize.NL, tokenize.ENCODING}
-    for path in paths:
-        digest.update(path.relative_to(REPO_ROOT).as_posix().encode())
-        previous = tokenize.NEWLINE
-        for token in tokenize.tokenize(io.BytesIO(path.read_bytes()).readline):
-            if token.type in skipped:
-                continue
-            statement_start = previous in (tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT)
-            previous = token.type
-            if token.type == tokenize.STRING and statement_start:
-                continue  # a docstring (or a bare string statement, which does nothing)
-            digest.update(token.string.encode() + b"\0")
-    return digest.hexdigest()
+    return source_digest([path.relative_to(REPO_ROOT) for path in paths], REPO_ROOT)
 
 
 def cache_key(setup: ProbeSetup) -> str:

@@ -8,14 +8,18 @@ physics, the policies, the garments or the tasks without saying so.
 The fingerprint covers `systems/`, `models/` (code, policies, garments, fabrics, limbs),
 `diagrams/` (the trial, the scenarios and their YAML) and the shipped F_max records
 `results/f_max/*.json`; it leaves out what only presents finished records
-(`diagrams/report.py`) and compiled caches. It is read from the files themselves, so it
-works in a clone without git; `git_commit` adds the commit where git is at hand.
+(`diagrams/report.py`) and compiled caches. Python files count by their tokens, comments,
+blank lines and docstrings left out (`source_digest`), so rewording a docstring keeps the
+fingerprint. It is read from the files themselves, so it works in a clone without git;
+`git_commit` adds the commit where git is at hand.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import subprocess
+import tokenize
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -42,13 +46,33 @@ def fingerprinted_files(root: Path = REPO_ROOT) -> list[Path]:
     return sorted(files, key=Path.as_posix)
 
 
-def code_fingerprint(root: Path = REPO_ROOT) -> str:
-    """16 hex digits of a SHA-256 over the paths and contents of `fingerprinted_files`."""
+def source_digest(paths: list[Path], root: Path = REPO_ROOT) -> str:
+    """SHA-256 (hex) over `paths` (relative to `root`, in the given order): their names and,
+    for Python files, their tokens without comments, blank lines and docstrings (a bare
+    string statement does nothing); other files byte for byte."""
     digest = hashlib.sha256()
-    for relative in fingerprinted_files(root):
-        digest.update(relative.as_posix().encode() + b"\0")
-        digest.update((root / relative).read_bytes() + b"\0")
-    return digest.hexdigest()[:16]
+    skipped = {tokenize.COMMENT, tokenize.NL, tokenize.ENCODING}
+    for relative in paths:
+        digest.update(Path(relative).as_posix().encode() + b"\0")
+        data = (root / relative).read_bytes()
+        if Path(relative).suffix != ".py":
+            digest.update(data + b"\0")
+            continue
+        previous = tokenize.NEWLINE
+        for token in tokenize.tokenize(io.BytesIO(data).readline):
+            if token.type in skipped:
+                continue
+            statement_start = previous in (tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT)
+            previous = token.type
+            if token.type == tokenize.STRING and statement_start:
+                continue
+            digest.update(token.string.encode() + b"\0")
+    return digest.hexdigest()
+
+
+def code_fingerprint(root: Path = REPO_ROOT) -> str:
+    """16 hex digits of `source_digest` over `fingerprinted_files`."""
+    return source_digest(fingerprinted_files(root), root)[:16]
 
 
 def git_commit(root: Path = REPO_ROOT) -> str | None:

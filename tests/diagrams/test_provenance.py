@@ -63,3 +63,14 @@ def test_records_carry_the_code_and_other_code_is_not_resumed(tmp_path, monkeypa
         allow_code_change=True,
     )
     assert [record["code"] for record in records][-1] == "0123456789abcdef"
+
+
+def test_rewording_a_docstring_or_comment_keeps_the_fingerprint(tmp_path):
+    _tree(tmp_path)
+    module = tmp_path / "systems/cloth.py"
+    module.write_text('"""Steps the cloth."""\n\nSTEP = 1  # one substep\n')
+    before = code_fingerprint(tmp_path)
+    module.write_text('"""Steps the cloth, reworded."""\n\n\nSTEP = 1  # another comment\n')
+    assert code_fingerprint(tmp_path) == before
+    module.write_text('"""Steps the cloth."""\n\nSTEP = 2\n')
+    assert code_fingerprint(tmp_path) != before
