@@ -4,9 +4,7 @@ from benchmarks.dressing_env import BENCHMARK_TEXT, benchmark
 
 
 def test_the_env_and_the_diagram_make_the_same_number_of_control_steps():
-    # The T-shirt has no F_max from the probe test (results/f_max/README.md): given here.
     short = BENCHMARK_TEXT + "\ntiming: {settle: 0.2, interpolation: 0.2, control: 0.3}"
-    short += "\nf_max: 1.0"
     # The benchmark raises if the env's and the Diagram's trials part.
     record = benchmark("tshirt", 0, 1, scenario_text=short)
     assert 1 <= record["control_steps"] <= 31  # updates at 0, 0.01, ..., 0.3 s of control

@@ -12,9 +12,6 @@ from diagrams.build import main
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SHORT = "timing: {settle: 0.1, interpolation: 0.1, control: 0.3}"
-# The tube has no F_max from the probe test (no site tears: results/f_max/README.md);
-# the replay tests are not about F_max, so they give one.
-REPLAYED = SHORT + "\nf_max: 1.0"
 # What `--json` prints: the trial's identity and what every trial function returns.
 FIELDS = {"task", "controller", "seed", "policy_seed", *RESULT_FIELDS}
 
@@ -88,7 +85,7 @@ def test_json_trial_runs_end_to_end_as_a_script(tmp_path):
 
 def test_recorded_replay_is_a_self_contained_html(tmp_path, capsys):
     replay = tmp_path / "replay.html"
-    code = main(["--task", "tube", "--scenario_text", REPLAYED, "--record", str(replay), "--json"])
+    code = main(["--task", "tube", "--scenario_text", SHORT, "--record", str(replay), "--json"])
     assert code == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["task"] == "tube"
     html = replay.read_text()
@@ -107,7 +104,7 @@ def test_colour_by_strain_reaches_the_cloth_visualizer(tmp_path, monkeypatch):
         raising=True,
     )
     replay = tmp_path / "strain.html"
-    argv = ["--task", "tube", "--scenario_text", REPLAYED, "--record", str(replay), "--json"]
+    argv = ["--task", "tube", "--scenario_text", SHORT, "--record", str(replay), "--json"]
     assert main([*argv, "--colour-by", "strain"]) == 0
     assert drawn and all("clothnav/cloth/frames/" in path for path in drawn)
     assert replay.exists()

@@ -14,11 +14,7 @@ from diagrams.scenarios import CONTROLLERS, ScenarioError, known_tasks, load_sce
 from diagrams.trial import run_trial
 from tests.conftest import SHARED_GARMENTS
 
-TIMING = "timing: {settle: 0.2, interpolation: 0.2, control: 0.6}"
-# The tube's, jacket's, T-shirts' and upper body's garments have no F_max from the probe
-# test (no site tears: results/f_max/README.md); tests not about F_max give one.
-F_MAX = "f_max: 1.0"
-SHORT = TIMING + "\n" + F_MAX
+SHORT = "timing: {settle: 0.2, interpolation: 0.2, control: 0.6}"
 
 
 def unconnected_inputs(diagram) -> list[str]:
@@ -34,7 +30,7 @@ def unconnected_inputs(diagram) -> list[str]:
 @pytest.mark.parametrize("controller", CONTROLLERS)
 @pytest.mark.parametrize("task", known_tasks())
 def test_every_task_and_controller_builds_fully_connected(task, controller):
-    scenario = load_scenario(task, controller=controller, scenario_text=F_MAX)
+    scenario = load_scenario(task, controller=controller)
     if scenario.garment.description and not SHARED_GARMENTS.is_dir():
         pytest.skip(f"{task} uses the author's garments, not found at {SHARED_GARMENTS}")
     diagram, handles = MakeDressingDiagram(scenario)
@@ -53,7 +49,7 @@ def test_every_task_and_controller_builds_fully_connected(task, controller):
 
 def test_graphviz_string_parses_with_every_system():
     # Parsed without the graphviz binaries, so this runs everywhere; rendering is below.
-    diagram, _ = MakeDressingDiagram(load_scenario("tshirt", scenario_text=F_MAX))
+    diagram, _ = MakeDressingDiagram(load_scenario("tshirt"))
     dot = diagram.GetGraphvizString()
     (graph,) = pydot.graph_from_dot_data(dot)
     assert graph.get_type() == "digraph"
@@ -61,7 +57,7 @@ def test_graphviz_string_parses_with_every_system():
 
 
 def test_graphviz_string_renders():
-    diagram, _ = MakeDressingDiagram(load_scenario("tshirt", scenario_text=F_MAX))
+    diagram, _ = MakeDressingDiagram(load_scenario("tshirt"))
     dot = diagram.GetGraphvizString()
     if shutil.which("dot") is None:
         pytest.skip("graphviz `dot` not installed")
@@ -70,12 +66,12 @@ def test_graphviz_string_renders():
 
 
 def test_initial_conditions_come_from_the_seed():
-    first = MakeDressingDiagram(load_scenario("jacket", seed=3, scenario_text=F_MAX))[1]
-    again = MakeDressingDiagram(load_scenario("jacket", seed=3, scenario_text=F_MAX))[1]
-    other = MakeDressingDiagram(load_scenario("jacket", seed=4, scenario_text=F_MAX))[1]
+    first = MakeDressingDiagram(load_scenario("jacket", seed=3))[1]
+    again = MakeDressingDiagram(load_scenario("jacket", seed=3))[1]
+    other = MakeDressingDiagram(load_scenario("jacket", seed=4))[1]
     np.testing.assert_array_equal(first.q_initial, again.q_initial)
     assert not np.allclose(first.q_initial, other.q_initial)
-    tube = MakeDressingDiagram(load_scenario("tube", seed=3, scenario_text=F_MAX))[1]
+    tube = MakeDressingDiagram(load_scenario("tube", seed=3))[1]
     assert "garment_rotation" in tube.initial_condition
 
 
@@ -109,7 +105,7 @@ def test_closed_loop_tube_advances_the_sphere_along_its_path():
 
 
 def test_the_same_seed_gives_the_same_trial():
-    results = [run_trial(load_scenario("shorts", seed=5, scenario_text=TIMING)) for _ in range(2)]
+    results = [run_trial(load_scenario("shorts", seed=5, scenario_text=SHORT)) for _ in range(2)]
     first, second = (result.to_dict() for result in results)
     for record in (first, second):
         record.pop("wall_seconds")
@@ -120,7 +116,7 @@ def test_the_same_seed_gives_the_same_trial():
 def test_a_user_limb_made_of_capsules_gets_sensors(tmp_path):
     limb = tmp_path / "stick.sdf"
     limb.write_text(USER_LIMB)
-    scenario = load_scenario("tube", scenario_text=f"limb: {{model: {limb}}}\n{F_MAX}")
+    scenario = load_scenario("tube", scenario_text=f"limb: {{model: {limb}}}")
     _, handles = MakeDressingDiagram(scenario)
     sensors = handles.sensors
     assert len(sensors) >= 5
@@ -159,7 +155,9 @@ USER_LIMB = """<?xml version="1.0"?>
 
 def test_an_exploding_cloth_is_an_unstable_trial_not_an_exception():
     # An explicit F_max: the probe test cannot measure one on a cloth that blows up.
-    scenario = load_scenario("tube", scenario_text=SHORT + "\ncloth: {max_speed: 1.0e-6}")
+    scenario = load_scenario(
+        "tube", scenario_text=SHORT + "\ncloth: {max_speed: 1.0e-6}\nf_max: 1.0"
+    )
     result = run_trial(scenario)
     assert (result.success, result.failure) == (False, "unstable")
     assert result.sim_seconds < 0.1
@@ -196,9 +194,7 @@ def test_the_leading_velocity_input_replaces_only_the_leading_row():
 
 
 def test_the_sensor_velocities_input_replaces_the_controller():
-    dut, handles = MakeDressingDiagram(
-        load_scenario("jacket", scenario_text=F_MAX), velocity_input="sensors"
-    )
+    dut, handles = MakeDressingDiagram(load_scenario("jacket"), velocity_input="sensors")
     assert dut.GetInputPort("sensor_velocities").size() == 3 * len(handles.sensors)
     names = {system.get_name() for system in dut.GetSystems()}
     assert not any(name.endswith("_controller") for name in names)
@@ -206,7 +202,7 @@ def test_the_sensor_velocities_input_replaces_the_controller():
 
 
 def test_without_a_velocity_input_the_diagram_has_no_input_ports():
-    dut, _ = MakeDressingDiagram(load_scenario("tube", scenario_text=F_MAX))
+    dut, _ = MakeDressingDiagram(load_scenario("tube"))
     assert dut.num_input_ports() == 0
     assert dut.HasOutputPort("trial_outcome") and dut.HasOutputPort("haptic_forces")
 
@@ -232,7 +228,7 @@ def test_a_recorded_failure_is_marked_where_and_when_it_happened(tmp_path, monke
 
     monkeypatch.setattr(ClothVisualizer, "mark_failure", spy)
     meshcat = Meshcat()
-    scenario = load_scenario("tube", scenario_text=TIMING + "\nf_max: 1.0e-6")
+    scenario = load_scenario("tube", scenario_text=SHORT + "\nf_max: 1.0e-6")
     result = run_trial(scenario, meshcat, tmp_path / "replay.html")
     assert result.failure == "overforce"
     detail = result.failure_detail

@@ -17,10 +17,7 @@ from models.policy import SpherePolicy, clip_velocity, policy_directory
 from systems.haptic_policy import clamp_to_unit_magnitude
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-# The tube's, jacket's and T-shirt's garments have no F_max from the probe test (no site
-# tears: results/f_max/README.md); these tests are not about F_max, so they give one.
-F_MAX = "f_max: 1.0"
-SHORT = "timing: {settle: 0.2, interpolation: 0.2, control: 0.6}\n" + F_MAX
+SHORT = "timing: {settle: 0.2, interpolation: 0.2, control: 0.6}"
 
 
 @pytest.mark.parametrize(
@@ -107,9 +104,9 @@ def test_reset_without_a_seed_draws_trial_seeds_from_the_env_seed():
 def test_the_shipped_policy_on_the_leading_sensor_reproduces_the_trial():
     # The tube's sphere has one sensor: the env's action is the whole controller.
     seed = 0
-    trial = run_trial(load_scenario("tube", seed=seed, scenario_text=F_MAX))
+    trial = run_trial(load_scenario("tube", seed=seed))
     policy = SpherePolicy.load(policy_directory("haptic_sphere"))
-    dut = DressingEnv(task="tube", scenario_text=F_MAX)
+    dut = DressingEnv(task="tube")
     observation, _ = dut.reset(seed=seed)
     while True:
         action = policy.act(observation[None])[0]
@@ -139,9 +136,9 @@ def test_the_shipped_policy_on_the_leading_sensor_of_an_arm_reproduces_the_trial
     # action differs in the last bits between a batch of 1 and of 16 (numpy's matmul), and
     # such a difference is enough to change a trial's outcome.
     seed = 1
-    trial = run_trial(load_scenario(task, seed=seed, scenario_text=F_MAX))
+    trial = run_trial(load_scenario(task, seed=seed))
     policy = SpherePolicy.load(policy_directory("haptic_sphere"))
-    dut = DressingEnv(task=task, scenario_text=F_MAX, observation_mode="full")
+    dut = DressingEnv(task=task, observation_mode="full")
     observation, _ = dut.reset(seed=seed)
     length_scale = dut.scenario.control.length_scale
     terminated = truncated = False
@@ -155,8 +152,7 @@ def test_the_shipped_policy_on_the_leading_sensor_of_an_arm_reproduces_the_trial
 
 def test_the_control_time_limit_truncates_with_the_timeout_label():
     dut = DressingEnv(
-        task="tube",
-        scenario_text="timing: {settle: 0.1, interpolation: 0.1, control: 0.05}\n" + F_MAX,
+        task="tube", scenario_text="timing: {settle: 0.1, interpolation: 0.1, control: 0.05}"
     )
     dut.reset(seed=0)
     steps = 0
@@ -252,7 +248,7 @@ def test_a_garment_description_replaces_the_tasks_garment():
     description = REPO_ROOT / "models" / "garment_descriptions" / "tshirt_m.yaml"
     if not (REPO_ROOT.parent / "shared" / "garments" / "tshirt_m.obj").is_file():
         pytest.skip("the author's garments (../shared/garments) are not here")
-    dut = DressingEnv(task="tshirt", garment=description, scenario_text=SHORT)
+    dut = DressingEnv(task="tshirt", garment=description, scenario_text=SHORT + "\nf_max: 1.0")
     observation, _ = dut.reset(seed=0)
     assert dut.scenario.garment.description == str(description)
     assert observation.shape == (6,) and np.all(np.isfinite(observation))
