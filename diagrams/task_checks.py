@@ -5,17 +5,21 @@
 The initial states are those of the trials of a batch (`diagrams.batch.trial_seed` of
 batch seed 0, trial indices 0 .. states-1): the limb at its drawn initial pose, the garment
 settled for the scenario's settling time under gravity at its pins around the limb at its
-rest pose, as in a trial (the 2 s interpolation from the rest pose to each drawn pose is
-not simulated, so a state "in contact" is one whose limb reaches into the garment as it
-hangs around the rest pose). Each task's check follows a
-sentence of the paper (section V):
+rest pose, as in a trial. The 2 s interpolation from the rest pose to each drawn pose is
+simulated only where a check says so (it costs a cloth simulation per state): otherwise a
+state "in contact" is one whose limb reaches into the garment as it hangs around the rest
+pose. Each task's check follows a sentence of the paper (section V):
 
 - `tshirt`, "the arm must first directly oppose the end effector motion ... and later must
   pivot the upper arm": with every revolute joint frozen at its drawn value, no shoulder
   translation within the limits brings the hand out through the sleeve (it would have to
-  cross the cuff's plane within the cuff's mean radius). The check also reports whether the
-  cuff's centre is within the arm's reach from the translation range at all (else the task
-  cannot be done).
+  cross the cuff's plane within the cuff's mean radius). Two feasibility conditions: the
+  cuff's centre is within the arm's straight reach of the translation range in every state,
+  and in most states the hand is inside the shirt's body ("initialized inside a T-shirt")
+  at the start of control: this one is measured on the cloth simulated through the state's
+  2 s interpolation (the arm pushes the shirt along as it moves; the shirt hanging from one
+  shoulder lies against the arm, so on the cloth as it hangs around the rest pose a tip
+  moved a few cm would count as outside).
 - `jacket`, "occasionally starts in contact with the garment" and "must move around and
   push through the hanging jacket body": the fraction of states with a capsule touching
   the cloth is in [5%, 40%], and in most states the straight segment from the hand to the
@@ -23,11 +27,13 @@ sentence of the paper (section V):
 - `shorts`, "the foot must pass through the waistband without catching it with the heel":
   in most states, when the foot moves straight (without turning) from its start until the
   toe is at the leg opening's centroid, its heel passes within a sensor radius (the foot's
-  capsule radius) of the waistband. Also the articulation check of the T-shirt for the hip
-  ("a translation limited hip"; "the leg must also extend").
+  capsule radius) of the waistband. The articulation check of the T-shirt applied to the
+  hip is reported beside it: the knee's rest bend is chosen by it ("the leg must also
+  extend": with the knee frozen bent, no hip translation within the limits brings the toe
+  into the leg opening).
 
 Each check prints one JSON object with its numbers and `passed`. `--picture` draws 6 of
-the states (docs/tasks/).
+the states at the start of control (docs/tasks/).
 """
 
 from __future__ import annotations
@@ -85,22 +91,40 @@ class TaskStates:
         self.limb = _add_limb(DiagramBuilder(), scenario, self.garment, rng)
         self.cloth_params = garment_cloth_params(scenario, self.garment)
         self._context = self.limb.geometry.CreateDefaultContext()
-        self.positions: np.ndarray = self._settle(self.geometry_at(self.limb.q_rest)[0])
-
-    def _settle(self, capsules: np.ndarray) -> np.ndarray:
-        """Cloth positions (N, 3) [m] after the settling time at the pins, around the
-        limb's `capsules` (K, 7) [m]."""
-        stepper = ClothStepper(
+        self._stepper = ClothStepper(
             self.garment.vertices,
             self.garment.faces,
             self.garment.pinned_indices(),
             self.cloth_params,
         )
-        steps = int(round(self.scenario.timing.settle / self.cloth_params.time_step))
-        for _ in range(steps):
-            if stepper.step(capsules) != STATUS_OK:
-                raise ScenarioError(f"the {self.scenario.task} garment did not settle")
-        return stepper.positions.copy()
+        self._rest_capsules = self.geometry_at(self.limb.q_rest)[0]
+        self.positions, self._velocities = self._run(
+            self.scenario.timing.settle, lambda _: self._rest_capsules
+        )
+
+    def _run(self, duration: float, capsules_at) -> tuple[np.ndarray, np.ndarray]:
+        """Cloth positions and velocities (N, 3) [m], [m/s] after `duration` [s] of steps
+        whose limb is `capsules_at(fraction of the duration at the step's end)` (K, 7) [m]."""
+        stepper = self._stepper
+        steps = int(round(duration / self.cloth_params.time_step))
+        for step in range(steps):
+            if stepper.step(capsules_at((step + 1) / steps)) != STATUS_OK:
+                raise ScenarioError(f"the {self.scenario.task} garment went unstable")
+        return stepper.positions.copy(), stepper.velocities.copy()
+
+    def at_control_start(self, state: InitialState) -> np.ndarray:
+        """Cloth positions (N, 3) [m] at the start of control of `state`'s trial: from the
+        settled cloth, the limb moved linearly in joint space from its rest pose to the
+        drawn pose over the scenario's interpolation time (as `HapticIK` does)."""
+        stepper = self._stepper
+        stepper.positions, stepper.velocities = self.positions.copy(), self._velocities.copy()
+        stepper.status = STATUS_OK
+        stepper.place_capsules(self._rest_capsules)
+        q_rest = self.limb.q_rest
+        return self._run(
+            self.scenario.timing.interpolation,
+            lambda fraction: self.geometry_at(q_rest + fraction * (state.q - q_rest))[0],
+        )[0]
 
     def draw(self, trial_index: int) -> InitialState:
         seed = trial_seed(0, self.scenario.task, trial_index)
@@ -194,7 +218,7 @@ def box_to_disc_distance(
     """Distance [m] between the box {origin + axes.T @ d : lower <= d <= upper} (axes
     (P, 3) orthonormal rows) and the disc of `radius` [m] about `centre` (3,) in the plane
     of unit `normal` (3,): alternating projections, which converge to a closest pair of
-    two convex sets."""
+    two convex sets (stopping once the box's point moves less than 1e-12 m)."""
     point = origin.copy()
     for _ in range(iterations):
         offset = point - centre
@@ -202,7 +226,9 @@ def box_to_disc_distance(
         distance = np.linalg.norm(offset)
         on_disc = centre + (offset if distance <= radius else offset * (radius / distance))
         d = np.clip(axes @ (on_disc - origin), lower, upper)
-        point = origin + axes.T @ d
+        point, previous = origin + axes.T @ d, point
+        if np.linalg.norm(point - previous) < 1e-12:
+            break
     return float(np.linalg.norm(point - on_disc))
 
 
@@ -293,7 +319,9 @@ def _rigid_heel_path(state: InitialState, target: np.ndarray) -> tuple[np.ndarra
 
 
 def shorts_check(task: TaskStates, states: list[InitialState]) -> dict:
-    """The heel's straight path against the waistband; the hip's articulation check."""
+    """The heel's straight path against the waistband (the check); the articulation check
+    of the T-shirt for the hip is reported beside it (it sets the knee's rest bend, see
+    diagrams/scenarios.yaml, and is not a condition of its own)."""
     route = task.garment.route
     waistband = task.loop_points(route[0])
     ring_a, ring_b = waistband, np.roll(waistband, -1, axis=0)
@@ -316,7 +344,7 @@ def shorts_check(task: TaskStates, states: list[InitialState]) -> dict:
         "fraction_heel_within_sensor_radius_of_waistband": near,
         "median_heel_to_waistband_m": float(np.median(distances)),
         "articulation": articulation,
-        "passed": bool(near > MOST and articulation["fraction_exit_by_translation_alone"] == 0),
+        "passed": bool(near > MOST),
     }
 
 
@@ -326,12 +354,25 @@ def state_radius(task: TaskStates) -> float:
 
 
 def tshirt_check(task: TaskStates, states: list[InitialState]) -> dict:
+    """The articulation check, the cuff within reach, and the hand inside the body at the
+    start of control (the cloth simulated through each state's interpolation, which
+    pushes the shirt along with the arm; the same measured on the cloth as it hangs
+    around the rest pose is reported beside it)."""
     route = task.garment.route
     articulation = articulation_check(task, states, route[-1], route[-2])
-    inside = _fraction_hand_inside_body(task, states)
+    inside_at_rest_drape = np.mean(
+        [_hand_inside_body(state, task.positions, task.garment.faces) for state in states]
+    )
+    inside = np.mean(
+        [
+            _hand_inside_body(state, task.at_control_start(state), task.garment.faces)
+            for state in states
+        ]
+    )
     return {
         **articulation,
-        "fraction_hand_inside_body": inside,
+        "fraction_hand_inside_body": float(inside),
+        "fraction_hand_inside_body_of_rest_drape": float(inside_at_rest_drape),
         "passed": bool(
             articulation["fraction_exit_by_translation_alone"] == 0
             and articulation["fraction_loop_centre_within_reach"] == 1.0
@@ -340,19 +381,14 @@ def tshirt_check(task: TaskStates, states: list[InitialState]) -> dict:
     }
 
 
-def _fraction_hand_inside_body(task: TaskStates, states: list[InitialState]) -> float:
-    """States whose hand tip is enclosed by cloth sideways: a 1 m segment from it along
-    each of +x, -x, +y, -y crosses the garment (inside the shirt's body, not beside it)."""
-    triangles = task.positions[task.garment.faces]
+def _hand_inside_body(state: InitialState, positions: np.ndarray, faces: np.ndarray) -> bool:
+    """Whether the hand's tip is enclosed by the cloth at `positions` (N, 3) [m]
+    sideways: a 1 m segment from it along each of +x, -x, +y, -y crosses the garment
+    (inside the shirt's body, not beside it)."""
+    triangles = positions[faces]
+    tip = state.sensors[0]
     directions = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0]])
-    inside = [
-        all(
-            segment_hits_triangles(state.sensors[0], state.sensors[0] + d, triangles)
-            for d in directions
-        )
-        for state in states
-    ]
-    return float(np.mean(inside))
+    return all(segment_hits_triangles(tip, tip + d, triangles) for d in directions)
 
 
 CHECK_FUNCTIONS = {
@@ -375,25 +411,27 @@ def run_check(task_name: str, count: int = DEFAULT_STATES, scenario_text: str = 
     return {"task": task_name, "states": count, "batch_seed": 0, **check}
 
 
-def draw_states(pairs: list[tuple[TaskStates, InitialState]], path: Path, title: str) -> None:
-    """PNG of each (settled garment, limb state) pair, each seen from the front (along +y)
-    and from the side (along -x): 3 rows of 2 states."""
+def draw_states(
+    states: list[tuple[TaskStates, InitialState, np.ndarray]], path: Path, title: str
+) -> None:
+    """PNG of each (task, limb state, cloth positions (N, 3) [m]), each seen from the front
+    (along +y) and from the side (along -x): 3 rows of 2 states."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    limb_points = [state.capsules[:, :6].reshape(-1, 3) for _, state in pairs]
-    everything = np.concatenate([task.positions for task, _ in pairs] + limb_points)
+    limb_points = [state.capsules[:, :6].reshape(-1, 3) for _, state, _ in states]
+    everything = np.concatenate([positions for _, _, positions in states] + limb_points)
     low, high = everything.min(axis=0), everything.max(axis=0)
     centre, half = (low + high) / 2, np.max(high - low) / 2 * 1.02
     figure = plt.figure(figsize=(16, 12), dpi=80)
     views = ((5, -90, "front"), (5, 0, "side"))
-    for panel in range(2 * len(pairs)):
+    for panel in range(2 * len(states)):
         number, (elevation, azimuth, view) = panel // 2, views[panel % 2]
-        task, state = pairs[number]
-        triangles = task.positions[task.garment.faces]
+        task, state, positions = states[number]
+        triangles = positions[task.garment.faces]
         axes = figure.add_subplot(3, 4, panel + 1, projection="3d")
         axes.computed_zorder = False
         axes.add_collection3d(
@@ -405,7 +443,7 @@ def draw_states(pairs: list[tuple[TaskStates, InitialState]], path: Path, title:
             )
         )
         for name in task.garment.route:
-            ring = task.loop_points(name)
+            ring = positions[task.garment.loops[name]]
             axes.plot(*np.vstack([ring, ring[:1]]).T, color="purple", linewidth=1.5)
         for a0, a1, a2, b0, b1, b2, radius in state.capsules:
             if np.hypot(b0 - a0, np.hypot(b1 - a1, b2 - a2)) < 1e-9:  # a sphere
@@ -464,13 +502,14 @@ def main(argv: list[str] | None = None) -> int:
             tasks = [TaskStates(scenario, index) for index in range(PICTURE_STATES)]
         else:
             tasks = [task] * PICTURE_STATES
-        pairs = [(each, each.draw(index)) for index, each in enumerate(tasks)]
+        drawn = [(each, each.draw(index)) for index, each in enumerate(tasks)]
         args.picture.parent.mkdir(parents=True, exist_ok=True)
         draw_states(
-            pairs,
+            [(each, state, each.at_control_start(state)) for each, state in drawn],
             args.picture,
-            f"{args.task}: 6 drawn initial states (trials 0-5 of batch seed 0), garment "
-            f"settled {scenario.timing.settle:g} s around the limb at rest; route loops purple",
+            f"{args.task}: the initial states of trials 0-5 of batch seed 0 at the start of "
+            f"control ({scenario.timing.settle:g} s settling at rest, "
+            f"{scenario.timing.interpolation:g} s interpolation); route loops purple",
         )
     if args.json:
         print(json.dumps(result))

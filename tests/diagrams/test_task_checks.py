@@ -5,8 +5,11 @@ import json
 import numpy as np
 import pytest
 
+from diagrams.scenarios import load_scenario
 from diagrams.task_checks import (
+    TaskStates,
     box_to_disc_distance,
+    contact_gap,
     main,
     points_to_segments,
     segment_hits_triangles,
@@ -79,6 +82,19 @@ def test_distances_to_segments():
     ) == pytest.approx(1.0)
 
 
+def test_the_interpolation_pushes_the_shirt_instead_of_passing_through_it():
+    """A drawn arm pose cuts through the T-shirt as it hangs around the arm's rest pose;
+    moved there over the interpolation, the arm pushes the cloth along, so at the start
+    of control no vertex is closer to it than the cloth's thickness (less a tolerance)."""
+    scenario = load_scenario("tshirt", scenario_text="garment: {resolution: 25}")
+    task = TaskStates(scenario)
+    states = [task.draw(index) for index in range(6)]
+    state = min(states, key=lambda each: contact_gap(each, task.positions))
+    assert contact_gap(state, task.positions) < 0
+    thickness = task.cloth_params.thickness
+    assert contact_gap(state, task.at_control_start(state)) > thickness - 2e-3
+
+
 def test_a_task_without_a_named_property_is_refused_or_reported(capsys):
     with pytest.raises(SystemExit):
         main(["--task", "tube", "--states", "2", "--json"])
@@ -87,9 +103,19 @@ def test_a_task_without_a_named_property_is_refused_or_reported(capsys):
 
 @pytest.mark.slow
 def test_the_jacket_check_holds_on_200_states(capsys):
-    """The jacket's setup was chosen by this check (the T-shirt's and the shorts' are not
-    settled yet: see docs/tasks/README.md)."""
+    """The jacket's setup was chosen by this check (docs/tasks/README.md)."""
     assert main(["--task", "jacket", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["passed"] is True
     assert 0.05 <= result["fraction_in_contact"] <= 0.40
+
+
+@pytest.mark.slow
+def test_the_shorts_check_holds_and_the_knee_must_extend(capsys):
+    """The shorts' setup was chosen by the heel check, its knee bend by the articulation
+    check: with the joints frozen no hip translation brings the toe into the leg."""
+    assert main(["--task", "shorts", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["fraction_heel_within_sensor_radius_of_waistband"] > 0.5
+    assert result["articulation"]["fraction_exit_by_translation_alone"] == 0
+    assert result["articulation"]["fraction_loop_centre_within_reach"] == 1.0
