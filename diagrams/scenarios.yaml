@@ -146,8 +146,8 @@ shorts: &shorts
 # around that vertical); the base raised from -1.10 m in 2 cm steps to the first height at
 # which no state can bring the hand out of the sleeve by shoulder translation alone, the cuff
 # is within reach in every state and the hand is inside the body at the start of control in
-# most: z = -0.82 m (0%, 100%, HAND_INSIDE%; the shoulder just below the hem, the upper arm
-# inside the shirt).
+# most: z = -0.82 m (0%, 100%; inside 85.5% on the first 55 states; the shoulder just
+# below the hem, the upper arm inside the shirt).
 tshirt: &tshirt
   <<: *base
   task: tshirt
