@@ -517,20 +517,29 @@ def _project_distance_block(typingctx, x, offset_i, offset_j, rest, share_i, sha
         s = builder.fadd(ratio, ir.Constant(block, [-1.0] * BLOCK))
         step_i = builder.fmul(load_block(data[3]), s)
         step_j = builder.fneg(builder.fmul(load_block(data[4]), s))
-        for e in range(BLOCK):
-            with builder.if_then(
-                builder.not_(builder.extract_element(degenerate, lane(e))), likely=True
-            ):
-                for step, pointer, end in (
-                    (step_i, pointers_i[e], ends_i[e]),
-                    (step_j, pointers_j[e], ends_j[e]),
-                ):
-                    splat = builder.shuffle_vector(
-                        step,
-                        ir.Constant(block, None),
-                        ir.Constant(ir.VectorType(ir.IntType(32), LANES), [e] * LANES),
-                    )
-                    lanes.store(builder.call(lanes.fma_lanes, [splat, d[e], end]), pointer)
+
+        def store(e, step, pointer, end):
+            splat = builder.shuffle_vector(
+                step,
+                ir.Constant(block, None),
+                ir.Constant(ir.VectorType(ir.IntType(32), LANES), [e] * LANES),
+            )
+            lanes.store(builder.call(lanes.fma_lanes, [splat, d[e], end]), pointer)
+
+        # A degenerate constraint (rare) moves nothing: only then a branch per constraint.
+        mask = builder.bitcast(degenerate, ir.IntType(BLOCK))
+        any_degenerate = builder.icmp_unsigned("!=", mask, ir.Constant(ir.IntType(BLOCK), 0))
+        with builder.if_else(any_degenerate, likely=False) as (some, none):
+            with some:
+                for e in range(BLOCK):
+                    lane_ok = builder.not_(builder.extract_element(degenerate, lane(e)))
+                    with builder.if_then(lane_ok, likely=True):
+                        store(e, step_i, pointers_i[e], ends_i[e])
+                        store(e, step_j, pointers_j[e], ends_j[e])
+            with none:
+                for e in range(BLOCK):
+                    store(e, step_i, pointers_i[e], ends_i[e])
+                    store(e, step_j, pointers_j[e], ends_j[e])
         return context.get_dummy_value()
 
     return types.void(x, offset_i, offset_j, rest, share_i, share_j, first), codegen
@@ -669,7 +678,7 @@ def _solve_tethers(x, particle, anchor, length):
 
 
 @njit(cache=True)
-def _separate_pairs(x, x0, inverse_mass, pairs, distance, shift, shift0, count):
+def _separate_pairs(x, x0, inverse_mass, pairs, distance, shift, shift0, count, touched):
     """Jacobi pass pushing candidate pairs apart to `distance`, averaged per particle.
 
     `x` and `x0` are the padded flat positions (LANES N,) [m] now and at the substep's
@@ -677,10 +686,11 @@ def _separate_pairs(x, x0, inverse_mass, pairs, distance, shift, shift0, count):
     substep's start is applied to `x0` too, so that it adds no velocity (as for capsules):
     a pair caught a step late is separated without being flung apart, and the velocity
     change is that of the approach within the substep (an inelastic contact). `shift`,
-    `shift0` (LANES N,) and `count` (N,) are zero on entry and left zero on return (only
-    the pairs' particles are touched, so the pass costs nothing for the rest of the
-    cloth)."""
+    `shift0` (LANES N,) and `count` (N,) are zero on entry and left zero on return, and
+    `touched` (N,) int64 is scratch: only the particles of pairs in contact are visited,
+    so the pass costs nothing for the rest of the cloth."""
     one, two, lanes = np.uint64(1), np.uint64(2), np.uint64(LANES)
+    num_touched = 0
     for p in range(np.uint64(pairs.shape[0])):
         i = np.uint64(pairs[p, 0])
         j = np.uint64(pairs[p, 1])
@@ -719,19 +729,20 @@ def _separate_pairs(x, x0, inverse_mass, pairs, distance, shift, shift0, count):
         shift0[j4] -= carried * wj * s * dx
         shift0[j4 + one] -= carried * wj * s * dy
         shift0[j4 + two] -= carried * wj * s * dz
-        count[i] += 1
-        count[j] += 1
-    for p in range(np.uint64(pairs.shape[0])):
-        for end in range(2):
-            i = np.uint64(pairs[p, end])
-            if count[i] > 0:
-                for d in range(3):
-                    k = lanes * i + np.uint64(d)
-                    x[k] += shift[k] / count[i]
-                    x0[k] += shift0[k] / count[i]
-                    shift[k] = 0.0
-                    shift0[k] = 0.0
-                count[i] = 0
+        for end in (i, j):
+            if count[end] == 0:
+                touched[num_touched] = end
+                num_touched += 1
+            count[end] += 1
+    for t in range(num_touched):
+        i = np.uint64(touched[t])
+        for d in range(3):
+            k = lanes * i + np.uint64(d)
+            x[k] += shift[k] / count[i]
+            x0[k] += shift0[k] / count[i]
+            shift[k] = 0.0
+            shift0[k] = 0.0
+        count[i] = 0
 
 
 @njit(cache=True)
@@ -1011,6 +1022,7 @@ def step_cloth(
     if self_collision_distance <= 0.0:
         pairs = pairs[:0]
     count = np.zeros(num, np.int64)
+    touched = np.empty(num, np.int64)
     candidates, num_candidates = capsule_candidates(
         positions, velocities, inverse_mass, capsules_start, capsules_end, thickness, dt
     )
@@ -1047,7 +1059,7 @@ def step_cloth(
         _solve_tethers(x, tether_particle, tether_anchor, tether_length)
         if pairs.shape[0] > 0:
             _separate_pairs(
-                x, x0, inverse_mass, pairs, self_collision_distance, shift, shift0, count
+                x, x0, inverse_mass, pairs, self_collision_distance, shift, shift0, count, touched
             )
         if capsules_start.shape[0] > 0:
             _collide_capsules(

@@ -151,7 +151,9 @@ def separate(points, distance, start=None):
     pairs = np.array([[i, j] for i in range(num) for j in range(i + 1, num)])
     shift, shift0 = np.zeros(LANES * num), np.zeros(LANES * num)
     count = np.zeros(num, np.int64)
-    _separate_pairs(x, x0, np.ones(num), pairs, distance, shift, shift0, count)
+    _separate_pairs(
+        x, x0, np.ones(num), pairs, distance, shift, shift0, count, np.empty(num, np.int64)
+    )
     assert not shift.any() and not shift0.any() and not count.any()
     return unpadded(x), unpadded(x0)
 
