@@ -53,10 +53,11 @@ Protocol (fixed before any garment was measured; the same for every garment):
    smaller force was borne by the intact garment.
 5. The probe pushes until the garment leaves its intact regime: F_max is the force at
    tearing (the paper's definition), so no hand-sized depth decides. `MAX_DEPTH` (1 m) is
-   only a safety cap, longer than the edge-path distance from any probe site of the
-   shipped garments to its pins (results/f_max/README.md states them; each site's
-   `tether_length` is recorded). A site that reaches it intact (the cloth slid off the
-   probe or swung away: nothing tore) reports limit `no_tear`: it measured no tearing
+   only a safety cap, longer than the straight distance from any probe site of the
+   shipped garments to its nearest pin (at most 0.95 m, jacketmedium's hem loop, whose
+   edge-path distance is 1.14 m; every other site 0.71 m or less by either measure; each
+   site's `tether_length` is recorded). A site that reaches it intact (the cloth slid off
+   the probe or swung away: nothing tore) reports limit `no_tear`: it measured no tearing
    force, so it takes no part in F_max, and the record gives the count of such sites and
    the largest force each bore. (Until this rule, a site reaching a 0.2 m cap reported
    that depth's largest force as a lower bound, which decided every garment, while the
