@@ -67,6 +67,8 @@ from diagrams.scenarios import (
 )
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+# [-] the probe's contact friction: Table I's cloth friction (docs/PROTOCOL.md).
+PROBE_FRICTION = 0.2
 SHIPPED_DIR = REPO_ROOT / "results" / "f_max"
 # Whatever the probe's force depends on besides its inputs: the cloth step, the fabrics
 # (a scenario names its fabric; the numbers are in code) and the probe itself (the
@@ -157,7 +159,10 @@ def probe_setup(scenario: Scenario) -> ProbeSetup:
 
     garment_config = dataclasses.replace(scenario.garment, random_orientation=False)
     garment, _ = make_garment(garment_config, np.random.default_rng(0))
-    params = garment_cloth_params(scenario, garment)
+    # F_max is the fabric's, measured at one reference friction, so that a friction sweep
+    # changes only the contact friction of the trials (the paper's sweep: "different
+    # friction coefficients between the end-effector and the garment"), not F_max.
+    params = dataclasses.replace(garment_cloth_params(scenario, garment), friction=PROBE_FRICTION)
     return ProbeSetup(
         task=scenario.task,
         garment=garment.name,

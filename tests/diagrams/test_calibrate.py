@@ -219,3 +219,10 @@ def test_a_shipped_record_of_the_same_key_is_used_and_one_of_another_key_is_not(
     assert (found["source"], found["f_max"]) == ("shipped", 1.25)
     other = probe_record(small_tube_scenario("cloth: {friction: 0.35}"), progress=None)
     assert other["source"] == "computed"
+
+
+def test_f_max_does_not_change_with_the_trials_friction():
+    base = probe_setup(small_tube_scenario())
+    swept = probe_setup(small_tube_scenario("cloth: {friction: 0.9}"))
+    assert swept.params.friction == base.params.friction == calibrate.PROBE_FRICTION
+    assert cache_key(swept) == cache_key(base)
