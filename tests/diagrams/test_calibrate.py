@@ -64,7 +64,8 @@ def test_the_key_follows_what_the_probe_depends_on_and_nothing_else():
     base = cache_key(probe_setup(small_tube_scenario()))
     assert cache_key(probe_setup(small_tube_scenario(SHORT))) == base  # trial timing
     assert cache_key(probe_setup(small_tube_scenario("seed: 9"))) == base  # orientation draw
-    assert cache_key(probe_setup(small_tube_scenario("cloth: {friction: 0.5}"))) != base
+    assert cache_key(probe_setup(small_tube_scenario("cloth: {friction: 0.5}"))) == base
+    assert cache_key(probe_setup(small_tube_scenario("cloth: {substeps: 20}"))) != base
     assert cache_key(probe_setup(small_tube_scenario(tearing="strain_limit: 0.3"))) != base
     assert cache_key(probe_setup(small_tube_scenario("garment: {resolution: 18}"))) != base
 
@@ -208,7 +209,7 @@ def test_bad_force_settings_are_scenario_errors(text, field):
 def test_a_shipped_record_of_the_same_key_is_used_and_one_of_another_key_is_not(
     tmp_path, monkeypatch
 ):
-    scenario = small_tube_scenario("cloth: {friction: 0.3}")
+    scenario = small_tube_scenario("cloth: {substeps: 30}")
     record = probe_record(scenario, progress=None)
     (cache_dir() / f"{record['cache_key']}.json").unlink()  # as on a fresh clone
     shipped = tmp_path / "shipped"
@@ -217,7 +218,7 @@ def test_a_shipped_record_of_the_same_key_is_used_and_one_of_another_key_is_not(
     monkeypatch.setattr(calibrate, "SHIPPED_DIR", shipped)
     found = probe_record(scenario, progress=None)
     assert (found["source"], found["f_max"]) == ("shipped", 1.25)
-    other = probe_record(small_tube_scenario("cloth: {friction: 0.35}"), progress=None)
+    other = probe_record(small_tube_scenario("cloth: {substeps: 20}"), progress=None)
     assert other["source"] == "computed"
 
 
