@@ -13,10 +13,12 @@ import cProfile
 import dataclasses
 import pstats
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context, Diagram
 
 from diagrams.calibrate import garment_f_max
 from diagrams.dressing import MakeDressingDiagram
@@ -119,19 +121,30 @@ def run_trial(
     *,
     profile: bool = False,
     visualizer_params: ClothVisualizerParams | None = None,
+    observer: Callable[[Diagram, Context], None] | None = None,
 ) -> TrialResult:
     """Simulate one trial of `scenario` (deterministic for its seed) until the monitor
     decides or the control time is over. With `meshcat`, the trial is drawn live and, with
     `record_path`, written as a self-contained HTML replay there. With `profile`, the
     result's `part_seconds` splits the simulation's wall time by part. `visualizer_params`:
-    how the cloth is drawn (ClothVisualizerParams)."""
+    how the cloth is drawn (ClothVisualizerParams). `observer(diagram, root_context)` is
+    called after every simulator step (0.01 s), e.g. to trace a trial; it must only read."""
     start = time.perf_counter()
     f_max = garment_f_max(scenario)
     # The scale is in the value now, so that no later look-up applies it twice.
     scenario = dataclasses.replace(scenario, f_max=f_max.value, f_max_scale=1.0)
     diagram, handles = MakeDressingDiagram(scenario, meshcat, visualizer_params=visualizer_params)
     simulator = Simulator(diagram)
-    simulator.set_monitor(handles.monitor.monitor)
+    decide = handles.monitor.monitor
+    if observer is None:
+        simulator.set_monitor(decide)
+    else:
+
+        def observe_and_decide(root_context):
+            observer(diagram, root_context)
+            return decide(root_context)
+
+        simulator.set_monitor(observe_and_decide)
     context = simulator.get_mutable_context()
     timing = scenario.timing
     end_time = timing.settle + timing.interpolation + timing.control + scenario.control.time_step

@@ -1,0 +1,251 @@
+"""Trace one trial of a batch: what the limb felt and did at every control step.
+
+    python diagrams/trace_trial.py --records results/protocol/table1 \
+        --key "jacket/haptic/friction=scenario/trial=3/seed=123/policy_seed=0" \
+        --out results/protocol/traces/jacket_haptic_trial3
+
+The trial is rerun from its record's spec (task, controller, trial seed, policy seed,
+friction, swept field) through the same `run_trial` as the batch, with an observer that
+reads the Diagram's exported ports after every 0.01 s step. The rerun's result must equal
+the record's outcome (success, failure, time to completion, largest sensed force and
+strain, exactly): a trial is deterministic for its seed, so a difference means the code is
+not the code that made the record, and the trace says so instead of explaining another
+trial.
+
+Writes `OUT/trace.csv` (one row per step, columns in `COLUMNS`), `OUT/trace.png` (sensed
+force, hand speed, progress along the guide path and largest strain against time, the
+failure marked) and `OUT/trace.json` (the record, the rerun's result and whether they
+agree).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from diagrams.batch import TrialSpec, spec_scenario  # noqa: E402
+from diagrams.trial import run_trial  # noqa: E402
+
+# Outcome fields a rerun must reproduce exactly.
+OUTCOME_FIELDS = (
+    "success",
+    "failure",
+    "time_to_completion",
+    "max_normalized_force",
+    "max_edge_strain",
+    "sim_seconds",
+)
+COLUMNS = (
+    "time",  # [s] simulated time
+    "phase",  # settle, interpolation or control
+    "hand_x",  # [m] leading sensor centre, world frame
+    "hand_y",
+    "hand_z",
+    "hand_speed",  # [m/s] leading sensor speed over the last step
+    "target_distance",  # [m] leading sensor to the guide path's leading target
+    "hand_force",  # [-] leading sensor's sensed force / F_max
+    "max_force",  # [-] largest sensed force / F_max over all sensors
+    "max_force_sensor",  # index of that sensor (0 = leading)
+    "progress",  # [m] arc length reached along the guide path
+    "path_length",  # [m] the guide path's length
+    "max_edge_strain",  # [-] largest strain of an edge that can tear
+    "max_jaw_strain",  # [-] largest strain of an edge at a pin (not a tear)
+)
+
+
+class TraceError(ValueError):
+    """A record that cannot be traced (not found, or no longer reproduced)."""
+
+
+def find_record(records_dir: Path, key: str) -> dict:
+    """The record of `key` in `records_dir/trials.jsonl`."""
+    path = records_dir / "trials.jsonl"
+    if not path.is_file():
+        raise TraceError(f"no {path}")
+    with path.open() as lines:
+        for line in lines:
+            record = json.loads(line)
+            if record["key"] == key:
+                return record
+    raise TraceError(f"no record with key {key!r} in {path}")
+
+
+def record_spec(record: dict, scenario_text: str = "") -> TrialSpec:
+    """The batch spec that made `record`; raises TraceError if its key differs (e.g. the
+    batch had a `--scenario_text` that was not given)."""
+    friction = record["key"].split("/friction=")[1].split("/")[0]
+    spec = TrialSpec(
+        task=record["task"],
+        controller=record["controller"],
+        trial_index=record["trial_index"],
+        seed=record["seed"],
+        friction=None if friction == "scenario" else float(friction),
+        scenario_text=scenario_text,
+        sweep_field=record.get("sweep_field", ""),
+        sweep_value=record.get("sweep_value"),
+        policy_seed=record.get("policy_seed"),
+    )
+    if spec.key != record["key"]:
+        raise TraceError(
+            f"the record's key {record['key']!r} is not its spec's {spec.key!r}: "
+            "give the batch's --scenario_text"
+        )
+    return spec
+
+
+class _Tracer:
+    """Reads the Diagram's exported ports after every step into rows of `COLUMNS`."""
+
+    def __init__(self, settle: float, interpolation: float):
+        self._settle = settle
+        self._control_start = settle + interpolation
+        self.rows: list[dict] = []
+        self._last: tuple[float, np.ndarray] | None = None
+
+    def __call__(self, diagram, root_context) -> None:
+        def value(name: str) -> np.ndarray:
+            return diagram.GetOutputPort(name).Eval(root_context)
+
+        time = root_context.get_time()
+        sensors = value("sensor_positions").reshape(-1, 3)
+        forces = np.linalg.norm(value("sensed_forces").reshape(-1, 3), axis=1)
+        progress, length, _ = value("path_progress")
+        hand = sensors[0]
+        speed = 0.0
+        if self._last is not None and time > self._last[0]:
+            speed = float(np.linalg.norm(hand - self._last[1]) / (time - self._last[0]))
+        self._last = (time, hand.copy())
+        phase = (
+            "settle"
+            if time < self._settle
+            else "interpolation"
+            if time < self._control_start
+            else "control"
+        )
+        self.rows.append(
+            {
+                "time": round(time, 6),
+                "phase": phase,
+                "hand_x": hand[0],
+                "hand_y": hand[1],
+                "hand_z": hand[2],
+                "hand_speed": speed,
+                "target_distance": float(np.linalg.norm(value("leading_target") - hand)),
+                "hand_force": float(forces[0]),
+                "max_force": float(forces.max()),
+                "max_force_sensor": int(forces.argmax()),
+                "progress": float(progress),
+                "path_length": float(length),
+                "max_edge_strain": float(value("max_edge_strain")[0]),
+                "max_jaw_strain": float(value("max_jaw_strain")[0]),
+            }
+        )
+
+
+def trace(record: dict, scenario_text: str = "") -> tuple[dict, list[dict]]:
+    """Rerun `record`'s trial with a tracer: (the rerun's result, the rows)."""
+    scenario = spec_scenario(record_spec(record, scenario_text))
+    tracer = _Tracer(scenario.timing.settle, scenario.timing.interpolation)
+    result = run_trial(scenario, observer=tracer).to_dict()
+    return result, tracer.rows
+
+
+def agreement(record: dict, result: dict) -> dict[str, tuple]:
+    """The outcome fields where the rerun differs from the record: {field: (record, rerun)}."""
+    return {
+        name: (record.get(name), result.get(name))
+        for name in OUTCOME_FIELDS
+        if record.get(name) != result.get(name)
+    }
+
+
+def plot_trace(rows: list[dict], result: dict, path: Path, *, reproduced: bool) -> None:
+    """Four panels against time [s] of the rerun whose `result` is given: sensed force /
+    F_max (leading sensor and largest), hand speed [m/s], guide-path progress [m] and
+    largest edge strain [-]; the title says whether the rerun reproduced the record."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    time = np.array([row["time"] for row in rows])
+    column = {name: np.array([row[name] for row in rows]) for name in COLUMNS[3:]}
+    figure, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    axes[0].plot(time, column["hand_force"], label="leading sensor")
+    axes[0].plot(time, column["max_force"], label="largest over sensors", alpha=0.7)
+    axes[0].axhline(1.0, color="red", linestyle="--", linewidth=0.8, label="F_max")
+    axes[0].set_ylabel("sensed force / F_max")
+    axes[0].legend(loc="upper left", fontsize=8)
+    axes[1].plot(time, column["hand_speed"])
+    axes[1].set_ylabel("hand speed [m/s]")
+    axes[2].plot(time, column["progress"], label="progress")
+    axes[2].plot(time, column["path_length"], linestyle=":", label="path length")
+    axes[2].set_ylabel("guide path [m]")
+    axes[2].legend(loc="upper left", fontsize=8)
+    axes[3].plot(time, column["max_edge_strain"], label="tearable edges")
+    axes[3].plot(time, column["max_jaw_strain"], label="edges at pins", alpha=0.7)
+    axes[3].set_ylabel("largest strain")
+    axes[3].set_xlabel("simulated time [s]")
+    axes[3].legend(loc="upper left", fontsize=8)
+    control = [row["time"] for row in rows if row["phase"] == "control"]
+    detail = result.get("failure_detail") or {}
+    for axis in axes:
+        if control:
+            axis.axvline(control[0], color="grey", linewidth=0.8)
+        if detail.get("time") is not None:
+            axis.axvline(detail["time"], color="red", linewidth=0.8)
+    outcome = "success" if result["success"] else result["failure"]
+    figure.suptitle(
+        f"{result['task']} / {result['controller']} / seed {result['seed']}: {outcome}"
+        f"{'' if reproduced else ' (NOT the record: see trace.json)'}\n"
+        "grey: control starts, red: failure",
+        fontsize=10,
+    )
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--records", required=True, help="a batch's output directory")
+    parser.add_argument("--key", required=True, help="the trial's key in trials.jsonl")
+    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument(
+        "--scenario_text", default="", help="the batch's --scenario_text, if it had one"
+    )
+    args = parser.parse_args(argv)
+    try:
+        record = find_record(Path(args.records), args.key)
+        result, rows = trace(record, args.scenario_text)
+    except TraceError as error:
+        parser.exit(2, f"trace_trial: {error}\n")
+    differences = agreement(record, result)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "trace.csv").open("w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    plot_trace(rows, result, out / "trace.png", reproduced=not differences)
+    summary = {
+        "record": record,
+        "rerun": result,
+        "reproduced": not differences,
+        "differences": differences,
+    }
+    (out / "trace.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    print(json.dumps({"out": str(out), "reproduced": not differences, "differences": differences}))
+    return 0 if not differences else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""Tracing a batch's trial: the rerun is the record's trial, and the tracer only reads."""
+
+import csv
+import json
+
+import pytest
+
+from diagrams import trace_trial
+from diagrams.batch import make_specs, run_batch
+from diagrams.trace_trial import COLUMNS, TraceError, agreement, record_spec
+
+SHORT_TRIAL = "timing: {settle: 0.5, interpolation: 0.25, control: 1.0}"
+
+
+@pytest.fixture(scope="module")
+def batch(tmp_path_factory):
+    out = tmp_path_factory.mktemp("batch")
+    specs = make_specs(["tube"], ["haptic"], 1, seed=0, frictions=[0.5], scenario_text=SHORT_TRIAL)
+    (record,) = run_batch(specs, out, workers=1, progress=False)
+    return out, record
+
+
+def test_the_traced_rerun_reproduces_the_record_exactly(batch, tmp_path):
+    records, record = batch
+    status = trace_trial.main(
+        ["--records", str(records), "--key", record["key"], "--out", str(tmp_path)]
+        + ["--scenario_text", SHORT_TRIAL]
+    )
+    summary = json.loads((tmp_path / "trace.json").read_text())
+    assert status == 0 and summary["reproduced"] and summary["differences"] == {}
+    with (tmp_path / "trace.csv").open() as file:
+        rows = list(csv.DictReader(file))
+    assert tuple(rows[0]) == COLUMNS
+    # One row per 0.01 s step up to the trial's end, and the phases in order.
+    assert len(rows) == pytest.approx(record["sim_seconds"] / 0.01, abs=2)
+    phases = [row["phase"] for row in rows]
+    assert phases.index("interpolation") < phases.index("control")
+    assert float(rows[-1]["time"]) == pytest.approx(record["sim_seconds"])
+    assert max(float(row["max_force"]) for row in rows) == pytest.approx(
+        record["max_normalized_force"]
+    )
+    assert (tmp_path / "trace.png").stat().st_size > 0
+
+
+def test_a_record_of_other_code_is_reported_not_explained(batch):
+    _, record = batch
+    changed = {**record, "max_edge_strain": record["max_edge_strain"] + 1e-9}
+    assert agreement(changed, record) == {
+        "max_edge_strain": (changed["max_edge_strain"], record["max_edge_strain"])
+    }
+
+
+def test_a_key_that_needs_the_batch_override_is_refused(batch):
+    _, record = batch
+    with pytest.raises(TraceError, match="scenario_text"):
+        record_spec(record)
