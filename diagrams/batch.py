@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from diagrams.provenance import code_fingerprint, git_commit
+from diagrams.provenance import code_fingerprint, git_commit, platform_description
 from diagrams.records import as_json
 
 TRIALS_FILE = "trials.jsonl"
@@ -445,7 +445,7 @@ def run_batch(
     keys = [spec.key for spec in specs]
     if len(set(keys)) != len(keys):
         raise BatchError("the batch repeats a trial spec")
-    code, commit = code_fingerprint(), git_commit()
+    code, commit, platform = code_fingerprint(), git_commit(), platform_description()
     journal = TrialJournal(Path(out_dir))
     try:
         todo = [spec for spec in specs if spec.key not in journal.records]
@@ -460,7 +460,7 @@ def run_batch(
         bar = _ProgressBar(len(specs), done, enabled=progress)
 
         def finish(record: dict) -> None:
-            record = {**record, "code": code, "commit": commit}
+            record = {**record, "code": code, "commit": commit, "platform": platform}
             journal.append(record)
             bar.update(record)
 

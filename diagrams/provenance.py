@@ -12,14 +12,23 @@ The fingerprint covers `systems/`, `models/` (code, policies, garments, fabrics,
 blank lines and docstrings left out (`source_digest`), so rewording a docstring keeps the
 fingerprint. It is read from the files themselves, so it works in a clone without git;
 `git_commit` adds the commit where git is at hand.
+
+The code does not decide a trial's rounding alone: numpy and numba choose their kernels by
+the CPU's SIMD extensions and change them between versions, and the cloth is chaotic, so a
+trial rerun on another machine or install can end otherwise (measured: see
+docs/PROTOCOL.md, "Changes after freezing"). `platform_description` names what besides
+the code decides it; each record carries it, and a summary counts the trials of each.
 """
 
 from __future__ import annotations
 
 import hashlib
 import io
+import json
+import platform
 import subprocess
 import tokenize
+from importlib import metadata
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -27,6 +36,10 @@ FINGERPRINTED = ("systems", "models", "diagrams", "results/f_max")
 PRESENTATION_ONLY = frozenset({"diagrams/report.py"})
 _SKIPPED_PARTS = frozenset({"__pycache__", ".pytest_cache"})
 _SKIPPED_SUFFIXES = (".pyc", ".nbi", ".nbc")
+# The packages whose version changes a trial's floating-point results.
+NUMERICAL_PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "drake", "torch")
+# Widest first: the first one the CPU has is the one numpy's and numba's kernels use.
+SIMD_EXTENSIONS = ("avx512f", "avx2", "avx", "sse4_2", "asimd", "neon")
 
 
 def fingerprinted_files(root: Path = REPO_ROOT) -> list[Path]:
@@ -88,3 +101,37 @@ def git_commit(root: Path = REPO_ROOT) -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return result.stdout.strip() or None
+
+
+def platform_description(cpuinfo: Path = Path("/proc/cpuinfo")) -> dict[str, str]:
+    """Python's and `NUMERICAL_PACKAGES`' versions, the machine, the CPU model and its
+    widest SIMD extension (`SIMD_EXTENSIONS`; "unknown" where `cpuinfo` cannot be read)."""
+    versions = {}
+    for name in NUMERICAL_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "absent"
+    model, flags = "", set()
+    try:
+        for line in cpuinfo.read_text().splitlines():
+            name, _, value = line.partition(":")
+            if name.strip() == "model name" and not model:
+                model = value.strip()
+            elif name.strip() in ("flags", "Features") and not flags:
+                flags = set(value.split())
+    except OSError:
+        pass
+    simd = next((extension for extension in SIMD_EXTENSIONS if extension in flags), "unknown")
+    return {
+        "python": platform.python_version(),
+        **versions,
+        "machine": platform.machine(),
+        "cpu": model or platform.processor() or "unknown",
+        "simd": simd,
+    }
+
+
+def platform_fingerprint(description: dict[str, str]) -> str:
+    """12 hex digits naming a `platform_description`."""
+    return hashlib.sha256(json.dumps(description, sort_keys=True).encode()).hexdigest()[:12]

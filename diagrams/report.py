@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import binomtest
 
+from diagrams.provenance import platform_fingerprint
+
 SUMMARY_FILE = "summary.json"
 TABLE_FILE = "table.md"
 CONTROLLER_NAMES = {"haptic": "Proposed", "linear": "Baseline 1", "penalty": "Baseline 2"}
@@ -184,6 +186,7 @@ def write_reports(
         "run_wall_seconds": run_wall_seconds,
         "trial_wall_seconds_total": sum(record["wall_seconds"] or 0.0 for record in records),
         "code": dict(Counter(str(record.get("code")) for record in records).most_common()),
+        "platforms": _platform_counts(records),
         "cells": cells,
     }
     summary["errors"] = error_messages(records)
@@ -204,11 +207,38 @@ def write_reports(
         table = table1_markdown(cells, config)
     (out_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
     code = ", ".join(f"`{name}` ({count} trials)" for name, count in summary["code"].items())
-    provenance = f"\nCode fingerprint (`diagrams/provenance.py`): {code}.\n"
+    platforms = "; ".join(
+        f"`{entry['platform']}` ({entry['trials']} trials): "
+        + (
+            ", ".join(f"{name} {value}" for name, value in entry["description"].items())
+            or "not recorded"
+        )
+        for entry in summary["platforms"]
+    )
+    provenance = (
+        f"\nCode fingerprint (`diagrams/provenance.py`): {code}.\n\n"
+        f"Platform (numerical packages and CPU, `diagrams/provenance.py`): {platforms}.\n"
+    )
     (out_dir / TABLE_FILE).write_text(
         "\n".join([table, provenance, *_errors_markdown(summary["errors"])])
     )
     return summary
+
+
+def _platform_counts(records: Sequence[dict]) -> list[dict]:
+    """The platforms the records ran on, most trials first: {platform (its fingerprint, or
+    "unrecorded" for records from before platforms were recorded), description, trials}."""
+    counts: Counter = Counter()
+    descriptions = {}
+    for record in records:
+        description = record.get("platform") or {}
+        name = platform_fingerprint(description) if description else "unrecorded"
+        counts[name] += 1
+        descriptions[name] = description
+    return [
+        {"platform": name, "description": descriptions[name], "trials": count}
+        for name, count in counts.most_common()
+    ]
 
 
 def error_messages(records: Iterable[dict]) -> list[dict]:

@@ -5,7 +5,13 @@ import json
 import pytest
 
 from diagrams.batch import BatchError, TrialSpec, run_batch
-from diagrams.provenance import code_fingerprint, fingerprinted_files
+from diagrams.provenance import (
+    NUMERICAL_PACKAGES,
+    code_fingerprint,
+    fingerprinted_files,
+    platform_description,
+    platform_fingerprint,
+)
 from tests.diagrams.fake_trials import fake_trial
 
 
@@ -74,3 +80,20 @@ def test_rewording_a_docstring_or_comment_keeps_the_fingerprint(tmp_path):
     assert code_fingerprint(tmp_path) == before
     module.write_text('"""Steps the cloth."""\n\nSTEP = 2\n')
     assert code_fingerprint(tmp_path) != before
+
+
+def test_records_carry_the_platform_their_rounding_came_from(tmp_path):
+    (record,) = run_batch(_specs(1), tmp_path, trial_fn=fake_trial, workers=1, progress=False)
+    platform = record["platform"]
+    assert platform == platform_description()
+    assert set(NUMERICAL_PACKAGES) <= set(platform) and platform["simd"] != ""
+    assert platform_fingerprint(platform) == platform_fingerprint(dict(platform))
+    assert platform_fingerprint({**platform, "numpy": "0.0"}) != platform_fingerprint(platform)
+
+
+def test_the_widest_simd_extension_is_read_from_cpuinfo(tmp_path):
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("model name\t: Some CPU\nflags\t\t: fpu sse4_2 avx avx2 fma\n")
+    description = platform_description(cpuinfo)
+    assert description["simd"] == "avx2" and description["cpu"] == "Some CPU"
+    assert platform_description(tmp_path / "absent")["simd"] == "unknown"

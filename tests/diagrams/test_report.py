@@ -70,6 +70,9 @@ def test_table1_report_has_every_cell_the_paper_and_na(tmp_path):
     paper_sr, paper_tc = PAPER_TABLE1[("tshirt", "haptic")]
     assert tshirt.count("N/A") >= 3 and f"{100 * paper_sr:.0f}% / {paper_tc:.2f}s" in tshirt
     assert "4 timeout" in table
+    # Fake records carry no platform: reported as such, not silently dropped.
+    assert summary["platforms"] == [{"platform": "unrecorded", "description": {}, "trials": 24}]
+    assert "`unrecorded` (24 trials): not recorded" in table
 
 
 def test_friction_sweep_report_plots_and_tabulates(tmp_path):
