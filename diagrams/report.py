@@ -513,3 +513,72 @@ def plot_sweep(cells: Sequence[dict], path: Path) -> None:
     top.legend(loc="lower left")
     figure.savefig(path, dpi=120)
     plt.close(figure)
+
+
+def replication_markdown(first: Sequence[dict], second: Sequence[dict]) -> str:
+    """A table of how the trials of `second` that `first` also holds (same keys: same
+    task, controller, trial seed, policy seed and setting) reproduce it, per cell: the
+    successes of each, the trials whose success flips, whose outcome label changes, and
+    whose largest sensed force is bit-identical. Two runs of the same code on two
+    platforms differ only by floating-point rounding."""
+    by_key = {record["key"]: record for record in first}
+    cells: dict[tuple[str, str], Counter] = {}
+    for record in second:
+        other = by_key.get(record["key"])
+        if other is None:
+            continue
+        cell = cells.setdefault((record["task"], record["controller"]), Counter())
+        cell["trials"] += 1
+        cell["first"] += bool(other["success"])
+        cell["second"] += bool(record["success"])
+        cell["flips"] += bool(other["success"]) != bool(record["success"])
+        cell["labels"] += (other["failure"] or "success") != (record["failure"] or "success")
+        cell["identical"] += other["max_normalized_force"] == record["max_normalized_force"]
+    columns = ("trials", "first", "second", "flips", "labels", "identical")
+    lines = _header(
+        [
+            "Task",
+            "Controller",
+            "Trials in both",
+            "Successes, first",
+            "Successes, second",
+            "Success flips",
+            "Outcome label changes",
+            "Bit-identical largest force",
+        ]
+    )
+    total: Counter = Counter()
+    tasks, controllers = list(TASK_NAMES), list(CONTROLLER_NAMES)
+
+    def order(cell_key: tuple[str, str]) -> tuple:
+        task, controller = cell_key
+        return (
+            tasks.index(task) if task in tasks else len(tasks),
+            task,
+            controllers.index(controller) if controller in controllers else len(controllers),
+        )
+
+    for task, controller in sorted(cells, key=order):
+        cell = cells[(task, controller)]
+        total.update(cell)
+        values = " | ".join(str(cell[name]) for name in columns)
+        lines.append(f"| {_task_name(task)} | {_controller_name(controller)} | {values} |")
+    lines.append("| all | all | " + " | ".join(str(total[name]) for name in columns) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _read_records(directory: str) -> list[dict]:
+    with (Path(directory) / "trials.jsonl").open() as lines:
+        return [json.loads(line) for line in lines]
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        description="Compare two batches' common trials: python diagrams/report.py FIRST SECOND"
+    )
+    parser.add_argument("first", help="output directory of the first batch")
+    parser.add_argument("second", help="output directory of the second batch")
+    arguments = parser.parse_args()
+    print(replication_markdown(_read_records(arguments.first), _read_records(arguments.second)))

@@ -32,7 +32,9 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from diagrams.batch import TrialSpec, spec_scenario  # noqa: E402
+from diagrams.dressing import make_garment  # noqa: E402
 from diagrams.trial import run_trial  # noqa: E402
+from systems.loop_crossing import loop_plane_coordinates  # noqa: E402
 
 # Outcome fields a rerun must reproduce exactly.
 OUTCOME_FIELDS = (
@@ -50,12 +52,18 @@ COLUMNS = (
     "hand_y",
     "hand_z",
     "hand_speed",  # [m/s] leading sensor speed over the last step
+    "push_speed",  # [m/s] its velocity against its sensed force: > 0 pushes into the cloth
+    "command_speed",  # [m/s] the controller's velocity for the leading sensor (to the IK)
+    "command_push",  # [m/s] that velocity against the sensed force
     "target_distance",  # [m] leading sensor to the guide path's leading target
     "hand_force",  # [-] leading sensor's sensed force / F_max
     "max_force",  # [-] largest sensed force / F_max over all sensors
     "max_force_sensor",  # index of that sensor (0 = leading)
     "progress",  # [m] arc length reached along the guide path
     "path_length",  # [m] the guide path's length
+    "beyond_exit",  # [m] leading sensor past the route's last loop's plane (> 0: past it)
+    "off_exit_axis",  # [m] its distance from that loop's axis
+    "exit_radius",  # [m] that loop's mean radius (success: crossing within it)
     "max_edge_strain",  # [-] largest strain of an edge that can tear
     "max_jaw_strain",  # [-] largest strain of an edge at a pin (not a tear)
 )
@@ -104,9 +112,19 @@ def record_spec(record: dict, scenario_text: str = "") -> TrialSpec:
 class _Tracer:
     """Reads the Diagram's exported ports after every step into rows of `COLUMNS`."""
 
-    def __init__(self, settle: float, interpolation: float):
+    def __init__(
+        self,
+        settle: float,
+        interpolation: float,
+        last_loop: np.ndarray,
+        previous_loop: np.ndarray | None,
+    ):
+        """`last_loop`, `previous_loop`: vertex indices of the route's last two loops (the
+        second None for a one-loop route), oriented as the TrialMonitor orients them."""
         self._settle = settle
         self._control_start = settle + interpolation
+        self._last_loop, self._previous_loop = last_loop, previous_loop
+        self._route_start: np.ndarray | None = None
         self.rows: list[dict] = []
         self._last: tuple[float, np.ndarray] | None = None
 
@@ -116,13 +134,31 @@ class _Tracer:
 
         time = root_context.get_time()
         sensors = value("sensor_positions").reshape(-1, 3)
-        forces = np.linalg.norm(value("sensed_forces").reshape(-1, 3), axis=1)
+        sensed = value("sensed_forces").reshape(-1, 3)
+        forces = np.linalg.norm(sensed, axis=1)
         progress, length, _ = value("path_progress")
         hand = sensors[0]
-        speed = 0.0
+        velocity = np.zeros(3)
         if self._last is not None and time > self._last[0]:
-            speed = float(np.linalg.norm(hand - self._last[1]) / (time - self._last[0]))
+            velocity = (hand - self._last[1]) / (time - self._last[0])
+        # The sensed force points from the cloth toward the limb.
+        command = value("sensor_velocities")[:3]
+        direction = -sensed[0] / forces[0] if forces[0] > 0 else np.zeros(3)
         self._last = (time, hand.copy())
+        vertices = value("vertex_positions").reshape(-1, 3)
+        if self._previous_loop is not None:
+            start = vertices[self._previous_loop].mean(axis=0)
+        else:
+            if self._route_start is None and time >= self._control_start:
+                self._route_start = hand.copy()
+            start = hand if self._route_start is None else self._route_start
+        exit_loop = vertices[self._last_loop]
+        direction = exit_loop.mean(axis=0) - start
+        beyond, off_axis, radius = (
+            loop_plane_coordinates(hand, exit_loop, direction)
+            if np.linalg.norm(direction) > 0
+            else (np.nan, np.nan, np.nan)
+        )
         phase = (
             "settle"
             if time < self._settle
@@ -137,13 +173,19 @@ class _Tracer:
                 "hand_x": hand[0],
                 "hand_y": hand[1],
                 "hand_z": hand[2],
-                "hand_speed": speed,
+                "hand_speed": float(np.linalg.norm(velocity)),
+                "push_speed": float(velocity @ direction),
+                "command_speed": float(np.linalg.norm(command)),
+                "command_push": float(command @ direction),
                 "target_distance": float(np.linalg.norm(value("leading_target") - hand)),
                 "hand_force": float(forces[0]),
                 "max_force": float(forces.max()),
                 "max_force_sensor": int(forces.argmax()),
                 "progress": float(progress),
                 "path_length": float(length),
+                "beyond_exit": beyond,
+                "off_exit_axis": off_axis,
+                "exit_radius": radius,
                 "max_edge_strain": float(value("max_edge_strain")[0]),
                 "max_jaw_strain": float(value("max_jaw_strain")[0]),
             }
@@ -153,7 +195,15 @@ class _Tracer:
 def trace(record: dict, scenario_text: str = "") -> tuple[dict, list[dict]]:
     """Rerun `record`'s trial with a tracer: (the rerun's result, the rows)."""
     scenario = spec_scenario(record_spec(record, scenario_text))
-    tracer = _Tracer(scenario.timing.settle, scenario.timing.interpolation)
+    # Loop indices do not depend on the garment's drawn pose.
+    garment, _ = make_garment(scenario.garment, np.random.default_rng(scenario.seed))
+    route = [garment.loops[name] for name in garment.route]
+    tracer = _Tracer(
+        scenario.timing.settle,
+        scenario.timing.interpolation,
+        route[-1],
+        route[-2] if len(route) > 1 else None,
+    )
     result = run_trial(scenario, observer=tracer).to_dict()
     return result, tracer.rows
 
@@ -184,8 +234,12 @@ def plot_trace(rows: list[dict], result: dict, path: Path, *, reproduced: bool) 
     axes[0].axhline(1.0, color="red", linestyle="--", linewidth=0.8, label="F_max")
     axes[0].set_ylabel("sensed force / F_max")
     axes[0].legend(loc="upper left", fontsize=8)
-    axes[1].plot(time, column["hand_speed"])
-    axes[1].set_ylabel("hand speed [m/s]")
+    axes[1].plot(time, column["hand_speed"], label="speed")
+    axes[1].plot(time, column["push_speed"], label="against its sensed force", alpha=0.7)
+    axes[1].plot(time, column["command_push"], label="commanded, against it", linestyle="--")
+    axes[1].axhline(0.0, color="black", linewidth=0.5)
+    axes[1].set_ylabel("hand [m/s]")
+    axes[1].legend(loc="upper left", fontsize=8)
     axes[2].plot(time, column["progress"], label="progress")
     axes[2].plot(time, column["path_length"], linestyle=":", label="path length")
     axes[2].set_ylabel("guide path [m]")

@@ -11,6 +11,7 @@ from diagrams.report import (
     PAPER_TABLE1,
     SUMMARY_FILE,
     TABLE_FILE,
+    replication_markdown,
     summarize_cell,
     wilson_interval,
     write_reports,
@@ -133,3 +134,30 @@ def test_a_sweep_of_any_field_plots_and_tabulates_its_values(tmp_path, values):
     assert "`control.linear_speed`" in table
     for value in values:
         assert f"\n| {value} |" in table
+
+
+def test_a_replication_counts_flips_label_changes_and_identical_trials():
+    first = fake_records(["tube", "jacket"], ["haptic", "linear"], trials=3)
+    second = [dict(record) for record in first]
+    flipped = next(r for r in second if r["task"] == "jacket" and r["controller"] == "linear")
+    flipped.update(success=not flipped["success"], failure=None if flipped["failure"] else "torn")
+    flipped["max_normalized_force"] += 0.5
+    only_in_second = {**second[0], "key": "only/in/the/second"}
+    table = replication_markdown(first, [*second, only_in_second]).splitlines()
+    rows = {
+        tuple(cells[:2]): cells[2:]
+        for cells in ([cell.strip() for cell in line.strip("|").split("|")] for line in table[2:])
+    }
+    assert list(rows) == [
+        ("Cloth Tube", "Proposed"),
+        ("Cloth Tube", "Baseline 1"),
+        ("Jacket", "Proposed"),
+        ("Jacket", "Baseline 1"),
+        ("all", "all"),
+    ]
+    trials, successes, successes_again, flips, labels, identical = map(
+        int, rows[("Jacket", "Baseline 1")]
+    )
+    assert (trials, flips, labels, identical) == (3, 1, 1, 2)
+    assert abs(successes - successes_again) == 1
+    assert [int(value) for value in rows[("all", "all")]][3:] == [1, 1, 11]
