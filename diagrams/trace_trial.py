@@ -112,21 +112,33 @@ def record_spec(record: dict, scenario_text: str = "") -> TrialSpec:
 class _Tracer:
     """Reads the Diagram's exported ports after every step into rows of `COLUMNS`."""
 
-    def __init__(
-        self,
-        settle: float,
-        interpolation: float,
-        last_loop: np.ndarray,
-        previous_loop: np.ndarray | None,
-    ):
-        """`last_loop`, `previous_loop`: vertex indices of the route's last two loops (the
-        second None for a one-loop route), oriented as the TrialMonitor orients them."""
+    def __init__(self, settle: float, interpolation: float, route: list[tuple[str, np.ndarray]]):
+        """`route`: (name, vertex indices) of each loop in the order the limb passes them.
+        Each loop's plane is oriented from the previous loop's centroid (the first loop's
+        from the hand at the start of control), as the TrialMonitor orients the last."""
         self._settle = settle
         self._control_start = settle + interpolation
-        self._last_loop, self._previous_loop = last_loop, previous_loop
+        self._route = route
         self._route_start: np.ndarray | None = None
+        self._beyond = np.nan
         self.rows: list[dict] = []
+        self.crossings: list[dict] = []
         self._last: tuple[float, np.ndarray] | None = None
+
+    def _loop_coordinates(self, index: int, hand: np.ndarray, vertices: np.ndarray):
+        """(beyond [m], off axis [m], mean radius [m]) of route loop `index`, or None
+        before the route's start is known."""
+        if index > 0:
+            start = vertices[self._route[index - 1][1]].mean(axis=0)
+        elif self._route_start is not None:
+            start = self._route_start
+        else:
+            return None
+        ring = vertices[self._route[index][1]]
+        direction = ring.mean(axis=0) - start
+        if not np.linalg.norm(direction) > 0:
+            return None
+        return loop_plane_coordinates(hand, ring, direction)
 
     def __call__(self, diagram, root_context) -> None:
         def value(name: str) -> np.ndarray:
@@ -143,22 +155,26 @@ class _Tracer:
             velocity = (hand - self._last[1]) / (time - self._last[0])
         # The sensed force points from the cloth toward the limb.
         command = value("sensor_velocities")[:3]
-        direction = -sensed[0] / forces[0] if forces[0] > 0 else np.zeros(3)
+        against = -sensed[0] / forces[0] if forces[0] > 0 else np.zeros(3)
         self._last = (time, hand.copy())
         vertices = value("vertex_positions").reshape(-1, 3)
-        if self._previous_loop is not None:
-            start = vertices[self._previous_loop].mean(axis=0)
-        else:
-            if self._route_start is None and time >= self._control_start:
-                self._route_start = hand.copy()
-            start = hand if self._route_start is None else self._route_start
-        exit_loop = vertices[self._last_loop]
-        direction = exit_loop.mean(axis=0) - start
-        beyond, off_axis, radius = (
-            loop_plane_coordinates(hand, exit_loop, direction)
-            if np.linalg.norm(direction) > 0
-            else (np.nan, np.nan, np.nan)
-        )
+        if self._route_start is None and time >= self._control_start:
+            self._route_start = hand.copy()
+        # The success test's loop: the route's last (other loops' planes are crossed far
+        # from the loops too, so their crossings say nothing).
+        exit_index = len(self._route) - 1
+        coordinates = self._loop_coordinates(exit_index, hand, vertices)
+        beyond, off_axis, radius = (np.nan,) * 3 if coordinates is None else coordinates
+        if time >= self._control_start and self._beyond <= 0.0 < beyond:
+            self.crossings.append(
+                {
+                    "loop": self._route[exit_index][0],
+                    "time": round(time, 6),
+                    "off_axis": off_axis,
+                    "radius": radius,
+                }
+            )
+        self._beyond = beyond
         phase = (
             "settle"
             if time < self._settle
@@ -174,9 +190,9 @@ class _Tracer:
                 "hand_y": hand[1],
                 "hand_z": hand[2],
                 "hand_speed": float(np.linalg.norm(velocity)),
-                "push_speed": float(velocity @ direction),
+                "push_speed": float(velocity @ against),
                 "command_speed": float(np.linalg.norm(command)),
-                "command_push": float(command @ direction),
+                "command_push": float(command @ against),
                 "target_distance": float(np.linalg.norm(value("leading_target") - hand)),
                 "hand_force": float(forces[0]),
                 "max_force": float(forces.max()),
@@ -192,20 +208,17 @@ class _Tracer:
         )
 
 
-def trace(record: dict, scenario_text: str = "") -> tuple[dict, list[dict]]:
-    """Rerun `record`'s trial with a tracer: (the rerun's result, the rows)."""
+def trace(record: dict, scenario_text: str = "") -> tuple[dict, list[dict], list[dict]]:
+    """Rerun `record`'s trial with a tracer: (the rerun's result, the rows, the hand's
+    crossings of the route's last loop's plane during control: loop, time [s], distance
+    from the loop's axis and its mean radius [m])."""
     scenario = spec_scenario(record_spec(record, scenario_text))
     # Loop indices do not depend on the garment's drawn pose.
     garment, _ = make_garment(scenario.garment, np.random.default_rng(scenario.seed))
-    route = [garment.loops[name] for name in garment.route]
-    tracer = _Tracer(
-        scenario.timing.settle,
-        scenario.timing.interpolation,
-        route[-1],
-        route[-2] if len(route) > 1 else None,
-    )
+    route = [(name, garment.loops[name]) for name in garment.route]
+    tracer = _Tracer(scenario.timing.settle, scenario.timing.interpolation, route)
     result = run_trial(scenario, observer=tracer).to_dict()
-    return result, tracer.rows
+    return result, tracer.rows, tracer.crossings
 
 
 def agreement(record: dict, result: dict) -> dict[str, tuple]:
@@ -279,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         record = find_record(Path(args.records), args.key)
-        result, rows = trace(record, args.scenario_text)
+        result, rows, crossings = trace(record, args.scenario_text)
     except TraceError as error:
         parser.exit(2, f"trace_trial: {error}\n")
     differences = agreement(record, result)
@@ -295,9 +308,19 @@ def main(argv: list[str] | None = None) -> int:
         "rerun": result,
         "reproduced": not differences,
         "differences": differences,
+        "crossings": crossings,
     }
     (out / "trace.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
-    print(json.dumps({"out": str(out), "reproduced": not differences, "differences": differences}))
+    print(
+        json.dumps(
+            {
+                "out": str(out),
+                "reproduced": not differences,
+                "differences": differences,
+                "crossings": crossings,
+            }
+        )
+    )
     return 0 if not differences else 1
 
 

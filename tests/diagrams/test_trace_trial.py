@@ -28,6 +28,7 @@ def test_the_traced_rerun_reproduces_the_record_exactly(batch, tmp_path):
     )
     summary = json.loads((tmp_path / "trace.json").read_text())
     assert status == 0 and summary["reproduced"] and summary["differences"] == {}
+    assert all(crossing["loop"] == "exit" for crossing in summary["crossings"])
     with (tmp_path / "trace.csv").open() as file:
         rows = list(csv.DictReader(file))
     assert tuple(rows[0]) == COLUMNS
