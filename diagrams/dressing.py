@@ -55,7 +55,6 @@ from systems.manipulator import (
 )
 from systems.trial_monitor import TrialMonitor
 
-POLICIES = {"haptic": "haptic_sphere", "penalty": "force_penalty"}
 # Names the random stream of the sensor noise (any fixed number apart from the seed).
 SENSOR_NOISE_STREAM = 0x5E45
 
@@ -384,9 +383,7 @@ def _add_controller(
     if scenario.controller == "linear":
         controller = LinearController(num_sensors, control.linear_speed, control.time_step)
     else:
-        policy = SpherePolicy.load(
-            policy_directory(scenario.policy or POLICIES[scenario.controller], scenario.policy_seed)
-        )
+        policy = SpherePolicy.load(policy_directory(scenario.policy_name, scenario.policy_seed))
         controller = HapticSpherePolicy(policy, num_sensors, control.length_scale)
     return builder.AddNamedSystem(f"{scenario.controller}_controller", controller)
 

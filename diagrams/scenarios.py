@@ -178,6 +178,14 @@ class Scenario:
     control: ControlConfig = field(default_factory=ControlConfig)
     timing: TimingConfig = field(default_factory=TimingConfig)
 
+    @property
+    def policy_name(self) -> str | None:
+        """The sphere policy the controller runs (`models/policies/<name>/`): `policy`, or
+        the controller's own; None for a controller without one (`linear`)."""
+        if self.controller not in CONTROLLER_POLICIES:
+            return None
+        return self.policy or CONTROLLER_POLICIES[self.controller]
+
 
 # ---------------------------------------------------------------------------------------------
 # Validation: one rule per field of the schema, by its dotted path
@@ -439,8 +447,8 @@ def validate_scenario(scenario: "Scenario") -> None:
             "garment.generator", scenario.garment.generator, "unknown",
             f"one of {', '.join(GENERATORS)}, or a garment.description file",
         )  # fmt: skip
-    if scenario.controller in CONTROLLER_POLICIES:
-        name = scenario.policy or CONTROLLER_POLICIES[scenario.controller]
+    name = scenario.policy_name
+    if name is not None:
         policy_seed = scenario.policy_seed
         try:
             directory = policy_directory(name, max(policy_seed, 0))

@@ -63,8 +63,10 @@ class TrialResult:
     task: str
     controller: str
     seed: int
-    # The training seed of the sphere policy; None for the linear controller (no policy).
+    # The sphere policy (`models/policies/<policy>/seed_<policy_seed>/`) the controller
+    # ran; both None for the linear controller (no policy).
     policy_seed: int | None
+    policy: str | None
     success: bool
     time_to_completion: float | None
     failure: str | None
@@ -188,7 +190,8 @@ def run_trial(
         task=scenario.task,
         controller=scenario.controller,
         seed=scenario.seed,
-        policy_seed=scenario.policy_seed if scenario.controller != "linear" else None,
+        policy_seed=scenario.policy_seed if scenario.policy_name is not None else None,
+        policy=scenario.policy_name,
         success=bool(success),
         time_to_completion=outcome.time_to_completion if success else None,
         failure=None if success else failure,

@@ -77,7 +77,7 @@ def test_json_trial_runs_end_to_end_as_a_script(tmp_path):
     record = json.loads(lines[0])
     assert FIELDS <= set(record)
     assert (record["task"], record["controller"], record["seed"]) == ("tube", "haptic", 2)
-    assert record["policy_seed"] == 0
+    assert (record["policy"], record["policy_seed"]) == ("haptic_sphere", 0)
     assert record["sim_seconds"] == pytest.approx(0.5, abs=0.02)
     assert (record["f_max"], record["f_max_source"]) == (1000.0, "override")
     assert graph.read_text().lstrip().startswith("digraph")

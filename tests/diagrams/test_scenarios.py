@@ -81,6 +81,17 @@ def test_policy_seed_picks_a_trained_policy_or_is_refused():
     assert load_scenario("tube", controller="linear", policy_seed=9).policy_seed == 9
 
 
+def test_policy_name_is_the_scenarios_policy_or_the_controllers_own():
+    assert load_scenario("tube").policy_name == "haptic_sphere"
+    assert load_scenario("tube", controller="penalty").policy_name == "force_penalty"
+    assert load_scenario("tube", scenario_text="policy: force_penalty").policy_name == (
+        "force_penalty"
+    )
+    assert load_scenario("tube", controller="linear").policy_name is None
+    with pytest.raises(ScenarioError, match="no trained no_such_policy"):
+        load_scenario("tube", scenario_text="policy: no_such_policy")
+
+
 def test_linear_speed_is_the_policys_top_speed_on_the_limb():
     # HapticSpherePolicy multiplies the policy's velocity (norm <= action_bound funnel m/s)
     # by length_scale; Baseline 1 moves at that bound.
