@@ -1,40 +1,52 @@
 """Fine-tune the haptic-sphere policy on the cloth.
 
     python training/finetune_on_cloth.py --task tube             # train (or resume)
-    python training/finetune_on_cloth.py --task tube --evaluate  # then sweep and Table I
+    python training/finetune_on_cloth.py --task tube --evaluate  # the same, then sweep and Table I
 
 Starts from the shipped `haptic_sphere` policy (`--policy-seed`), in the frame its
 `policy.yaml` names (loaded through `models/policy.py`, trained as
 `training/sphere_network.py` trains it), and continues with sb3-contrib TRPO on
 `clothnav/Dressing-v0` (`action_mode="leading"`, `observation_mode="funnel"`: the policy's
-own input and output, `diagrams/dressing_env.py`). Each episode's cloth friction is drawn
-uniformly from the friction sweep's own values (`diagrams/evaluate.py`: 26 values evenly
-over [0, 1]): F_max depends on the friction through the garment's probe test, so every
-episode uses an F_max the probe protocol measured, and the probes are the ones the sweep
-itself needs (computed, or read from the cache, before training starts and outside its
-budget). Each episode's trial seed comes from the worker's seed. Two workers
-(`SubprocVecEnv`; one worker steps in this process), a progress bar, and after every
-iteration a checkpoint in `--work-dir`: running the same command again after a kill
-resumes from the last finished iteration (the episodes under way when it was killed are
-lost; the budget counts the wall time of every run).
+own input and output, `diagrams/dressing_env.py`). Each episode's cloth friction [-] is
+drawn uniformly from the friction sweep's own values (`diagrams/evaluate.py`: 26 values
+evenly over [0, 1]); each episode's trial seed comes from its worker's seed stream. F_max
+is the garment's, one value for the whole run: the probe test runs at one reference
+friction (`diagrams/calibrate.PROBE_FRICTION`, Table I's 0.2) whatever the trials'
+friction, so it is found (cache, shipped record, or one probe) once before training
+starts, outside the budget, and recorded in `policy.yaml`. Two workers (`SubprocVecEnv`;
+this process runs the TRPO update), a progress bar of the budget's wall time, and after
+every iteration a checkpoint in `--work-dir`: running the same command again after a kill
+resumes from the last finished iteration (the episodes under way at the kill are lost).
+A resume refuses settings that differ from the checkpoint's, but `--iterations` and
+`--budget-minutes`.
 
-Budget: training stops after the iteration that passes `--budget-minutes` (60) of wall
-time, or after `--iterations`. The TRPO settings are the starting policy's own funnel
-training settings (its `policy.yaml`), `steps_per_iteration` included, so that the
-fine-tune takes the same kind of step as the training it continues.
+Budget: `--budget-minutes` (60) of wall time over every run of the command, counted from
+the workers' start (the F_max lookup left out). `clock.json` in the work dir is brought up
+to date every `CLOCK_PERIOD` seconds, so that the time a killed run spent after its last
+checkpoint counts too. An iteration starts only while the time spent plus the longest
+iteration so far fits in the budget (the first always starts); `--iterations` caps their
+number. The TRPO settings are the starting policy's own funnel training settings (its
+`policy.yaml`), `steps_per_iteration` included, so that the fine-tune takes the same kind of
+step as the training it continues; `--steps-per-iteration` replaces that value for short
+checks (recorded in `policy.yaml` like every setting).
 
 Writes:
 - `models/policies/haptic_sphere_cloth/seed_<policy seed>/` (`--output`): `policy.yaml` (the
-  starting policy's, with the fine-tune's provenance under `cloth_finetuning` and the
-  start's under `started_from`) and `weights.npz`, the shipped format;
+  starting policy's, with the fine-tune's provenance under `cloth_finetuning`: settings,
+  F_max, iterations, timesteps, wall time, the commit and host of each run; the start's
+  under `started_from`) and `weights.npz`, the shipped format;
 - `results/finetune/learning_curve.csv` and `.png` (`--results`): per iteration the
-  timesteps, wall time, episodes finished, mean return and length, and the share of
-  successes, tears and time-limit ends.
+  timesteps, wall time of all runs [s], the iteration's and its rollout's wall time [s],
+  the rollout's env steps per second, the episodes finished, their mean return and length,
+  and the share of successes, tears and time-limit ends.
 
 `--evaluate` then runs, under Table I's protocol (`diagrams/evaluate.py`: its trial counts,
-seeds and F_max), the friction sweep of the tube and Table I's four tasks for the haptic
-controller with the funnel-trained policy and with the cloth-fine-tuned one (scenario field
-`policy`), into `results/finetune/{friction,table1}_{haptic_sphere,haptic_sphere_cloth}/`.
+batch seed 0, frictions, and each garment's probe F_max), the friction sweep of the tube and
+Table I's four tasks for the haptic controller with the funnel-trained policy and with the
+fine-tuned one (scenario field `policy`; each trial record names its `policy`), into
+`results/finetune/{friction,table1}_{haptic_sphere,<fine-tuned policy>}/`. The fine-tuned
+policy is found by its name: `--output` must then be `models/policies/<name>/seed_<policy
+seed>/`. `--trials N` replaces both trial counts, for short checks only.
 """
 
 from __future__ import annotations
@@ -45,6 +57,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import platform
 import sys
 import time
 from pathlib import Path
@@ -59,22 +72,30 @@ from sb3_contrib import TRPO  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from stable_baselines3.common.logger import Logger  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor  # noqa: E402
+from tqdm import tqdm  # noqa: E402
 
 from diagrams.batch import parse_frictions  # noqa: E402
 from diagrams.dressing_env import TEAR_FAILURES, TIME_LIMIT_FAILURES, DressingEnv  # noqa: E402
 from diagrams.evaluate import SWEEP_FRICTIONS  # noqa: E402
 from models.policy import SpherePolicy, policy_directory  # noqa: E402
-from training.train import export_policy, trpo_learner  # noqa: E402
+from training.train import export_policy, library_versions, source_revision, trpo_learner  # noqa: E402
 
 START_POLICY = "haptic_sphere"
 OUTPUT_POLICY = "haptic_sphere_cloth"
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "finetune"
-CHECKPOINT = "checkpoint.zip"
 STATE = "state.json"
+CLOCK = "clock.json"
+# [s] how often the wall clock of all runs is written to CLOCK (what a kill can lose of it).
+CLOCK_PERIOD = 5.0
+# Settings a resumed run may change: how long it goes on.
+RESUMABLE_SETTINGS = ("iterations", "budget_minutes")
 CURVE_COLUMNS = (
     "iteration",
     "timesteps",
     "wall_seconds",
+    "iteration_seconds",
+    "rollout_seconds",
+    "env_steps_per_second",
     "episodes",
     "mean_return",
     "mean_length",
@@ -132,6 +153,13 @@ class FinetuneConfig:
         filled.critic_batch_size = min(filled.critic_batch_size, filled.steps_per_iteration)
         return filled
 
+    def as_json(self) -> dict:
+        """The settings as JSON values (tuples as lists)."""
+        return {
+            key: (list(value) if isinstance(value, tuple) else value)
+            for key, value in dataclasses.asdict(self).items()
+        }
+
 
 def _or(value, default):
     return default if value is None else value
@@ -176,16 +204,15 @@ class _EnvFactory:
         return _make_env(self.config)
 
 
-def prepare_f_max(config: FinetuneConfig) -> None:
-    """The probe F_max of the task's garment at every friction of the run, computed or
-    read from the cache here, so that the workers find them cached."""
+def task_f_max(config: FinetuneConfig):
+    """The F_max (`diagrams.calibrate.FMax`) of every episode of the run: the scenario's
+    explicit `f_max`, or its garment's probe F_max, which does not depend on the friction
+    (the probe runs at `PROBE_FRICTION`); found or computed here, so that the workers read
+    it from the cache."""
     from diagrams.calibrate import garment_f_max
     from diagrams.scenarios import load_scenario
 
-    for friction in config.frictions:
-        scenario = load_scenario(config.task, scenario_text=config.scenario_text)
-        scenario.cloth.friction = friction
-        garment_f_max(scenario)
+    return garment_f_max(load_scenario(config.task, scenario_text=config.scenario_text))
 
 
 def load_start_weights(model: TRPO, directory: Path) -> SpherePolicy:
@@ -218,39 +245,113 @@ def build_model(config: FinetuneConfig, start: SpherePolicy, env) -> TRPO:
     )
 
 
+def resume_seed(seed: int, iteration: int) -> int:
+    """The seed of the episodes (and TRPO's streams) of a run resumed after `iteration`
+    iterations: a stream of its own, apart from every other resume's and from the first
+    run's (`seed`, whose workers take `seed`, `seed + 1`, ...)."""
+    return int(np.random.SeedSequence([seed, iteration]).generate_state(1)[0])
+
+
+class WallClock:
+    """Wall time [s] of every run in a work dir: the earlier runs' (read from CLOCK) plus
+    this run's, written back every CLOCK_PERIOD seconds."""
+
+    def __init__(self, work_dir: Path):
+        self._path = work_dir / CLOCK
+        self._earlier = 0.0
+        if self._path.is_file():
+            self._earlier = float(json.loads(self._path.read_text())["wall_seconds"])
+        self._start = time.perf_counter()
+        self._written = self._start
+
+    def seconds(self) -> float:
+        return self._earlier + time.perf_counter() - self._start
+
+    def tick(self, force: bool = False) -> float:
+        """The time so far, written to CLOCK if CLOCK_PERIOD has passed (or `force`)."""
+        now = time.perf_counter()
+        if force or now - self._written >= CLOCK_PERIOD:
+            self._written = now
+            self._path.parent.mkdir(parents=True, exist_ok=True)
+            _write_atomic(self._path, json.dumps({"wall_seconds": round(self.seconds(), 1)}))
+        return self.seconds()
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    partial = path.with_name(path.stem + ".partial" + path.suffix)
+    partial.write_text(text)
+    os.replace(partial, path)
+
+
 class IterationCallback(BaseCallback):
     """After every iteration (at the next rollout's start, once TRPO has updated): a
-    checkpoint, a learning-curve row and the plot; stops at the wall-time budget."""
+    learning-curve row, the plot and a checkpoint; stops when the next iteration would not
+    fit in the budget (module docstring); keeps the clock and the progress bar."""
 
-    def __init__(self, work_dir: Path, results: Path, state: dict, budget_seconds: float):
+    def __init__(
+        self,
+        work_dir: Path,
+        results: Path,
+        state: dict,
+        clock: WallClock,
+        budget_seconds: float,
+        progress_bar: bool,
+    ):
         super().__init__()
         self._work_dir, self._results = work_dir, results
         self._state = state
+        self._clock = clock
         self._budget_seconds = budget_seconds
-        self._earlier_seconds = state["wall_seconds"]  # of the runs before a resume
-        self._run_start = time.perf_counter()
+        self._progress_bar = progress_bar
         self._episodes: list[tuple[float, int, str | None]] = []
         self.stopped = False
         self._rollouts = 0
+        self._rollout_start = self._rollout_end = 0.0
 
-    def wall_seconds(self) -> float:
-        return self._earlier_seconds + time.perf_counter() - self._run_start
+    def _on_training_start(self) -> None:
+        self._bar = tqdm(
+            total=round(self._budget_seconds),
+            initial=round(self._clock.seconds()),
+            unit="s",
+            desc="fine-tune budget",
+            disable=not self._progress_bar,
+            dynamic_ncols=True,
+        )
 
     def _on_rollout_start(self) -> None:
         if self._rollouts:
             self.finish_iteration()
         self._rollouts += 1
-        self.stopped = self.wall_seconds() >= self._budget_seconds
+        spent = self._clock.tick(force=True)
+        self.stopped = spent + self._state["longest_iteration_seconds"] > self._budget_seconds
+        self._rollout_start = time.perf_counter()
 
     def _on_step(self) -> bool:
         for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
             if done and "episode" in info:
                 failure = None if info.get("success") else info.get("failure")
                 self._episodes.append((info["episode"]["r"], info["episode"]["l"], failure))
+        spent = self._clock.tick()
+        self._bar.update(max(0, round(spent) - self._bar.n))
+        self._bar.set_postfix(
+            iteration=self._state["iteration"] + 1,
+            timesteps=self.model.num_timesteps,
+            refresh=False,
+        )
         return not self.stopped
 
+    def _on_rollout_end(self) -> None:
+        self._rollout_end = time.perf_counter()
+
+    def _on_training_end(self) -> None:
+        self._clock.tick(force=True)
+        self._bar.close()
+
     def finish_iteration(self) -> None:
-        """Checkpoint, state and learning-curve row of the iteration just trained."""
+        """Learning-curve row, plot, state and checkpoint of the iteration just trained."""
+        now = time.perf_counter()
+        iteration_seconds = now - self._rollout_start
+        rollout_seconds = self._rollout_end - self._rollout_start
         episodes = self._episodes
         self._episodes = []
         failures = [failure for _, _, failure in episodes]
@@ -259,13 +360,20 @@ class IterationCallback(BaseCallback):
         def share(selected) -> float:
             return sum(1 for failure in failures if selected(failure)) / count if count else 0.0
 
+        steps = int(self.model.num_timesteps) - self._state["timesteps"]
         self._state["iteration"] += 1
         self._state["timesteps"] = int(self.model.num_timesteps)
-        self._state["wall_seconds"] = round(self.wall_seconds(), 1)
+        self._state["wall_seconds"] = round(self._clock.tick(force=True), 1)
+        self._state["longest_iteration_seconds"] = round(
+            max(self._state["longest_iteration_seconds"], iteration_seconds), 1
+        )
         row = {
             "iteration": self._state["iteration"],
             "timesteps": self._state["timesteps"],
             "wall_seconds": self._state["wall_seconds"],
+            "iteration_seconds": round(iteration_seconds, 1),
+            "rollout_seconds": round(rollout_seconds, 1),
+            "env_steps_per_second": round(steps / rollout_seconds, 2),
             "episodes": count,
             "mean_return": float(np.mean([r for r, _, _ in episodes])) if count else "",
             "mean_length": float(np.mean([n for _, n, _ in episodes])) if count else "",
@@ -273,19 +381,47 @@ class IterationCallback(BaseCallback):
             "tear_rate": share(lambda failure: failure in TEAR_FAILURES),
             "time_limit_rate": share(lambda failure: failure in TIME_LIMIT_FAILURES),
         }
-        save_checkpoint(self.model, self._work_dir, self._state)
+        # The row first: a kill before the checkpoint leaves a row that the resume drops.
         append_curve_row(self._results, row)
         plot_learning_curve(self._results)
+        save_checkpoint(self.model, self._work_dir, self._state)
 
 
 def save_checkpoint(model: TRPO, work_dir: Path, state: dict) -> None:
-    """The model and the run's state, each replaced atomically (a kill leaves the last
-    complete pair)."""
+    """The model as `checkpoint_<iteration>.zip`, then the state naming it (replaced
+    atomically: the commit point), then the model before it removed: a kill at any point
+    leaves a state and the model it names."""
     work_dir.mkdir(parents=True, exist_ok=True)
-    model.save(work_dir / "checkpoint.partial.zip")
-    os.replace(work_dir / "checkpoint.partial.zip", work_dir / CHECKPOINT)
-    (work_dir / "state.partial.json").write_text(json.dumps(state))
-    os.replace(work_dir / "state.partial.json", work_dir / STATE)
+    name = f"checkpoint_{state['iteration']:04d}.zip"
+    model.save(work_dir / name)
+    earlier = state.get("checkpoint")
+    state["checkpoint"] = name
+    _write_atomic(work_dir / STATE, json.dumps(state))
+    if earlier is not None and earlier != name:
+        (work_dir / earlier).unlink(missing_ok=True)
+
+
+def read_state(work_dir: Path) -> dict | None:
+    """The state of the last checkpoint in `work_dir`, or None if there is none."""
+    path = work_dir / STATE
+    if not path.is_file():
+        return None
+    state = json.loads(path.read_text())
+    if not (work_dir / state["checkpoint"]).is_file():
+        raise ValueError(f"{path} names {state['checkpoint']}, which is missing")
+    return state
+
+
+def truncate_curve(results: Path, iterations: int) -> None:
+    """Drops the learning-curve rows past `iterations` (those of iterations a kill lost)."""
+    rows = [row for row in read_curve(results) if int(row["iteration"]) <= iterations]
+    path = results / "learning_curve.csv"
+    if not path.is_file():
+        return
+    with open(path, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=CURVE_COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def append_curve_row(results: Path, row: dict) -> None:
@@ -341,11 +477,12 @@ def _sha256(path: Path) -> str:
 
 
 def finetune_metadata(
-    config: FinetuneConfig, start: SpherePolicy, start_dir: Path, state: dict
+    config: FinetuneConfig, start: SpherePolicy, start_dir: Path, state: dict, name: str
 ) -> dict:
-    """`policy.yaml` of the fine-tuned policy: the start's, with this run's provenance."""
+    """`policy.yaml` of the fine-tuned policy `name`: the start's, with this run's
+    provenance (module docstring)."""
     metadata = dict(start.metadata)
-    metadata["name"] = OUTPUT_POLICY
+    metadata["name"] = name
     # Measured on or made for the start's weights: kept under `started_from`.
     metadata.pop("funnel_evaluation", None)
     metadata.pop("training", None)
@@ -354,20 +491,52 @@ def finetune_metadata(
         "policy_seed": config.policy_seed,
         "weights_sha256": _sha256(start_dir / start.metadata["weights"]),
         "funnel_training": start.metadata.get("training"),
+        "library_versions": start.metadata.get("library_versions"),
     }
     metadata["cloth_finetuning"] = {
         "algorithm": "TRPO (sb3-contrib)",
         "environment": "clothnav/Dressing-v0 (action_mode leading, observation_mode funnel)",
-        **{
-            key: (list(value) if isinstance(value, tuple) else value)
-            for key, value in dataclasses.asdict(config).items()
-        },
+        **config.as_json(),
+        "f_max": state["f_max"],
         "iterations_done": state["iteration"],
         "timesteps": state["timesteps"],
         "wall_seconds": state["wall_seconds"],
         "torch_threads": torch.get_num_threads(),
+        "runs": state["runs"],
     }
+    metadata["library_versions"] = library_versions()
     return metadata
+
+
+def policy_name(output: Path, policy_seed: int) -> str | None:
+    """The name by which a scenario's `policy` finds the policy written to `output`, i.e.
+    `<name>` if `output` is `models/policies/<name>/seed_<policy_seed>/`; else None."""
+    name = output.parent.name
+    try:
+        directory = policy_directory(name, policy_seed)
+    except ValueError:
+        return None
+    return name if output.resolve() == directory.resolve() else None
+
+
+def _f_max_entry(f_max) -> dict:
+    return {"value": f_max.value, "source": f_max.source}
+
+
+def _check_resumable(config: FinetuneConfig, f_max, state: dict, work_dir: Path) -> None:
+    """Raises ValueError where `config` or the F_max differs from the checkpoint's run
+    beyond RESUMABLE_SETTINGS."""
+    before = {k: v for k, v in state["config"].items() if k not in RESUMABLE_SETTINGS}
+    before["f_max"] = state["f_max"]
+    now = {k: v for k, v in config.as_json().items() if k not in RESUMABLE_SETTINGS}
+    now["f_max"] = _f_max_entry(f_max)
+    changed = sorted(key for key in now if before.get(key) != now[key])
+    if changed:
+        raise ValueError(
+            f"the checkpoint in {work_dir} was trained with other settings ({', '.join(changed)}:"
+            f" {[before.get(key) for key in changed]} there, {[now[key] for key in changed]} "
+            "now); give the same ones, or another --work-dir"
+        )
 
 
 def finetune(
@@ -383,40 +552,59 @@ def finetune(
     start_dir = policy_directory(START_POLICY, config.policy_seed)
     start = SpherePolicy.load(start_dir)
     config = config.resolved(start.metadata)
-    state_path = work_dir / STATE
-    prepare_f_max(config)
+    state = read_state(work_dir)
+    f_max = task_f_max(config)
+    if state is not None:
+        _check_resumable(config, f_max, state, work_dir)
+    truncate_curve(results, state["iteration"] if state else 0)
+    clock = WallClock(work_dir)  # from here on the budget counts
+    budget_seconds = 60.0 * config.budget_minutes
     env = _vec_env(config)
     try:
-        if (work_dir / CHECKPOINT).is_file() and state_path.is_file():
-            state = json.loads(state_path.read_text())
-            model = TRPO.load(work_dir / CHECKPOINT, env=env, device="cpu")
+        if state is not None:
+            model = TRPO.load(work_dir / state["checkpoint"], env=env, device="cpu")
             model.set_logger(Logger(folder=None, output_formats=[]))
-            # New episodes after a resume, reproducible from the seed and the iteration.
-            model.set_random_seed(config.seed + state["iteration"])
+            model.set_random_seed(resume_seed(config.seed, state["iteration"]))
         else:
-            state = {"iteration": 0, "timesteps": 0, "wall_seconds": 0.0}
+            state = {
+                "iteration": 0,
+                "timesteps": 0,
+                "wall_seconds": 0.0,
+                "longest_iteration_seconds": 0.0,
+                "config": config.as_json(),
+                "f_max": _f_max_entry(f_max),
+                "runs": [],
+            }
             model = build_model(config, start, env)
             load_start_weights(model, start_dir)
         remaining = config.iterations - state["iteration"]
-        callback = IterationCallback(work_dir, results, state, 60.0 * config.budget_minutes)
-        if remaining > 0 and state["wall_seconds"] < 60.0 * config.budget_minutes:
+        spent = clock.tick(force=True)
+        if remaining > 0 and spent + state["longest_iteration_seconds"] <= budget_seconds:
+            state["runs"].append(
+                {"from_iteration": state["iteration"], **source_revision(), "host": platform.node()}
+            )
+            callback = IterationCallback(
+                work_dir, results, state, clock, budget_seconds, progress_bar
+            )
             model.learn(
                 total_timesteps=remaining * config.steps_per_iteration,
                 callback=callback,
-                progress_bar=progress_bar,
                 reset_num_timesteps=False,
             )
             if not callback.stopped:
                 callback.finish_iteration()  # the last iteration has no next rollout
     finally:
         env.close()
-    metadata = finetune_metadata(config, start, start_dir, state)
+        clock.tick(force=True)
+    name = policy_name(output, config.policy_seed) or OUTPUT_POLICY
+    metadata = finetune_metadata(config, start, start_dir, state, name)
     export_policy(model, output, metadata)
     return {
         "output": str(output),
         "iterations": state["iteration"],
         "timesteps": state["timesteps"],
         "wall_seconds": state["wall_seconds"],
+        "clock_seconds": round(clock.seconds(), 1),
     }
 
 
@@ -425,13 +613,14 @@ def evaluate_both(
     results: Path,
     workers: int,
     *,
-    trials: dict[str, int] | None = None,
+    policy: str = OUTPUT_POLICY,
+    trials: int | None = None,
     trial_fn=None,
 ) -> dict:
-    """The friction sweep and Table I of the haptic controller with each policy (the
-    module docstring), as `diagrams/evaluate.py` runs them (its tasks, trial counts,
-    frictions and batch seed 0; `trials` by `friction`/`table1` replaces the counts);
-    their summaries by output directory."""
+    """The friction sweep and Table I of the haptic controller with the start policy and
+    with `policy` (the module docstring), as `diagrams/evaluate.py` runs them (its tasks,
+    trial counts, frictions and batch seed 0; `trials` replaces both counts); their
+    summaries by output directory."""
     from diagrams.batch import make_specs, run_dressing_trial
     from diagrams.evaluate import (
         SWEEP_TASKS,
@@ -441,30 +630,42 @@ def evaluate_both(
         evaluate,
     )
 
-    counts = {"friction": SWEEP_TRIALS, "table1": TABLE1_TRIALS, **(trials or {})}
     frictions = parse_frictions(SWEEP_FRICTIONS)
     summaries = {}
-    for policy in (START_POLICY, OUTPUT_POLICY):
-        text = f"policy: {policy}"
-        for name, tasks, sweep_frictions in (
-            ("friction", SWEEP_TASKS, frictions),
-            ("table1", TABLE1_TASKS, [None]),
+    for name in (START_POLICY, policy):
+        for mode, tasks, sweep_frictions, count in (
+            ("friction", SWEEP_TASKS, frictions, SWEEP_TRIALS),
+            ("table1", TABLE1_TASKS, [None], TABLE1_TRIALS),
         ):
+            count = trials or count
             specs = make_specs(
                 list(tasks),
                 ["haptic"],
-                counts[name],
+                count,
                 0,
                 sweep_frictions,
-                scenario_text=text,
+                scenario_text=f"policy: {name}",
                 policy_seeds=(config.policy_seed,),
             )
-            out = results / f"{name}_{policy}"
+            sweep = mode == "friction"
+            out = results / f"{mode}_{name}"
             summaries[str(out)] = evaluate(
                 specs,
                 out,
-                sweep=name == "friction",
-                config={"policy": policy, "tasks": list(tasks), "trials": counts[name]},
+                sweep=sweep,
+                config={
+                    "tasks": list(tasks),
+                    "controllers": ["haptic"],
+                    "policy": name,
+                    "trials": count,
+                    "seed": 0,
+                    "policy_seeds": [config.policy_seed],
+                    "frictions": frictions if sweep else None,
+                    "sweep_field": "cloth.friction" if sweep else None,
+                    "sweep_values": frictions if sweep else None,
+                    "backend": "local",
+                    "workers": workers,
+                },
                 trial_fn=trial_fn or run_dressing_trial,
                 workers=workers,
                 progress=False,
@@ -482,7 +683,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="TRPO and episode seed")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--iterations", type=int, default=FinetuneConfig.iterations)
-    parser.add_argument("--steps-per-iteration", type=int, default=None)
+    parser.add_argument(
+        "--steps-per-iteration",
+        type=int,
+        default=None,
+        help="short checks only (default: the start policy's own)",
+    )
     parser.add_argument("--budget-minutes", type=float, default=FinetuneConfig.budget_minutes)
     parser.add_argument("--output", type=Path, default=None, help="policy directory")
     parser.add_argument("--results", type=Path, default=RESULTS, help="learning curve, reports")
@@ -490,6 +696,12 @@ def main(argv: list[str] | None = None) -> int:
         "--work-dir", type=Path, default=None, help="checkpoints (default RESULTS/checkpoint)"
     )
     parser.add_argument("--evaluate", action="store_true", help="then sweep and Table I")
+    parser.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        help="trials per cell of both evaluations, short checks only (default: Table I's)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     args = parser.parse_args(argv)
     from diagrams.scenarios import ScenarioError
@@ -506,13 +718,23 @@ def main(argv: list[str] | None = None) -> int:
     )
     output = args.output or policy_directory(OUTPUT_POLICY, args.policy_seed)
     work_dir = args.work_dir or args.results / "checkpoint"
+    if args.trials is not None and not (args.evaluate and args.trials >= 1):
+        parser.error("--trials needs --evaluate and is >= 1")
+    policy = policy_name(output, args.policy_seed)
+    if args.evaluate and policy is None:
+        parser.error(
+            "--evaluate finds the fine-tuned policy by its name: --output must be "
+            f"{policy_directory('<name>', args.policy_seed)}, got {output}"
+        )
     try:
         DressingEnv(task=config.task, scenario_text=config.scenario_text)  # a clear error early
         summary = finetune(config, output, args.results, work_dir, not args.no_progress)
     except (ScenarioError, ValueError) as error:
         parser.error(str(error))
     if args.evaluate:
-        summary["evaluation"] = evaluate_both(config, args.results, args.workers)
+        summary["evaluation"] = evaluate_both(
+            config, args.results, args.workers, policy=policy, trials=args.trials
+        )
     print(json.dumps(summary))
     return 0
 

@@ -311,14 +311,19 @@ def policy_metadata(config: TrainConfig, wall_seconds: float, source: dict | Non
             "source": source,
             "host": platform.node(),
         },
-        "library_versions": {
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "torch": str(torch.__version__),
-            "gymnasium": gymnasium.__version__,
-            "stable_baselines3": stable_baselines3.__version__,
-            "sb3_contrib": sb3_contrib.__version__,
-        },
+        "library_versions": library_versions(),
+    }
+
+
+def library_versions() -> dict[str, str]:
+    """The versions of Python and of the libraries a training depends on."""
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": str(torch.__version__),
+        "gymnasium": gymnasium.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "sb3_contrib": sb3_contrib.__version__,
     }
 
 

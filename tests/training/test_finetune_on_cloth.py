@@ -11,6 +11,7 @@ import torch
 import yaml
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from diagrams.batch import spec_scenario
 from diagrams.dressing_env import DressingEnv
 from models.policy import POLICY_FILE, SpherePolicy, policy_directory
 from tests.diagrams.fake_trials import fake_trial
@@ -22,6 +23,7 @@ from training.finetune_on_cloth import (
     evaluate_both,
     load_start_weights,
     main,
+    policy_name,
 )
 
 # A short trial, and an explicit F_max: no probe test per friction.
@@ -61,22 +63,34 @@ def read_rows(path):
         return list(csv.DictReader(file))
 
 
-def test_a_run_checkpoints_resumes_and_exports_the_shipped_format(tmp_path):
+def test_a_run_checkpoints_resumes_after_a_kill_and_exports_the_shipped_format(tmp_path):
     arguments = [
         "--task", "tube", "--scenario_text", SHORT, "--workers", "1",
         "--steps-per-iteration", "48", "--output", str(tmp_path / "policy"),
         "--results", str(tmp_path / "results"), "--no-progress",
     ]  # fmt: skip
+    work_dir = tmp_path / "results" / "checkpoint"
     assert main([*arguments, "--iterations", "1"]) == 0
-    state = json.loads((tmp_path / "results" / "checkpoint" / "state.json").read_text())
+    state = json.loads((work_dir / "state.json").read_text())
     assert (state["iteration"], state["timesteps"]) == (1, 48)
+    assert state["longest_iteration_seconds"] > 0
     assert len(read_rows(tmp_path / "results" / "learning_curve.csv")) == 1
     assert (tmp_path / "results" / "learning_curve.png").is_file()
+
+    # What a kill during iteration 2, after its row and model were written but before its
+    # state, leaves: the row and the model are dropped, the clock's time counts.
+    with open(tmp_path / "results" / "learning_curve.csv", "a") as file:
+        file.write("2,96,1.0,,,,,,,,,\n")
+    (work_dir / "checkpoint_0002.zip").write_bytes(b"not a model")
+    clock = json.loads((work_dir / "clock.json").read_text())["wall_seconds"] + 1000.0
+    (work_dir / "clock.json").write_text(json.dumps({"wall_seconds": clock}))
 
     # Run again with a larger budget of iterations: it goes on from the checkpoint.
     assert main([*arguments, "--iterations", "2"]) == 0
     rows = read_rows(tmp_path / "results" / "learning_curve.csv")
     assert [(int(r["iteration"]), int(r["timesteps"])) for r in rows] == [(1, 48), (2, 96)]
+    assert float(rows[1]["wall_seconds"]) > clock > float(rows[0]["wall_seconds"])
+    assert sorted(path.name for path in work_dir.glob("checkpoint_*")) == ["checkpoint_0002.zip"]
 
     exported = SpherePolicy.load(tmp_path / "policy")
     start = SpherePolicy.load(policy_directory(START_POLICY))
@@ -84,39 +98,63 @@ def test_a_run_checkpoints_resumes_and_exports_the_shipped_format(tmp_path):
     metadata = yaml.safe_load((tmp_path / "policy" / POLICY_FILE).read_text())
     assert metadata["name"] == "haptic_sphere_cloth"
     assert metadata["started_from"]["policy"] == START_POLICY
-    assert metadata["cloth_finetuning"]["iterations_done"] == 2
-    frictions = metadata["cloth_finetuning"]["frictions"]
+    finetuning = metadata["cloth_finetuning"]
+    assert finetuning["iterations_done"] == 2
+    assert finetuning["f_max"] == {"value": 6.0, "source": "override"}
+    assert [run["from_iteration"] for run in finetuning["runs"]] == [0, 1]
+    frictions = finetuning["frictions"]
     assert (len(frictions), min(frictions), max(frictions)) == (26, 0.0, 1.0)
     observations = np.random.default_rng(1).normal(size=(50, 6))
     assert np.all(np.linalg.norm(exported.act(observations), axis=1) <= start.action_bound + 1e-9)
 
+    # A resume with other settings is refused. One whose budget has no room left for
+    # another iteration as long as the longest so far trains no more, though the budget
+    # is not spent.
+    with pytest.raises(SystemExit):
+        main([*arguments, "--iterations", "3", "--seed", "1"])
+    state = json.loads((work_dir / "state.json").read_text())
+    state["longest_iteration_seconds"] = 600.0  # as if an iteration had taken 10 minutes
+    (work_dir / "state.json").write_text(json.dumps(state))
+    budget = json.loads((work_dir / "clock.json").read_text())["wall_seconds"] + 300.0
+    assert main([*arguments, "--iterations", "3", "--budget-minutes", str(budget / 60)]) == 0
+    assert json.loads((work_dir / "state.json").read_text())["iteration"] == 2
+    assert json.loads((work_dir / "clock.json").read_text())["wall_seconds"] < budget
 
-def policy_recording_trial(spec):
-    """A fake trial (no cloth) that records which policy its scenario names."""
-    return {**fake_trial(spec), "scenario_text": spec.scenario_text}
+
+def test_evaluate_needs_the_policy_under_its_name(tmp_path):
+    with pytest.raises(SystemExit):
+        main(["--evaluate", "--output", str(tmp_path / "policy"), "--results", str(tmp_path)])
+    assert policy_name(policy_directory("haptic_sphere_cloth", 2), 2) == "haptic_sphere_cloth"
+    assert policy_name(policy_directory("haptic_sphere_cloth", 2), 0) is None
+    assert policy_name(tmp_path / "policy", 0) is None
+
+
+def policy_naming_trial(spec):
+    """A fake trial (no cloth) that records the policy its scenario's controller runs."""
+    return {**fake_trial(spec), "policy": spec_scenario(spec).policy_name}
 
 
 def test_the_evaluation_runs_sweep_and_table_for_both_policies(tmp_path):
+    # A shipped policy stands in for the fine-tuned one.
     summaries = evaluate_both(
         FinetuneConfig(),
         tmp_path,
         workers=1,
-        trials={"friction": 1, "table1": 1},
-        trial_fn=policy_recording_trial,
+        policy="force_penalty",
+        trials=1,
+        trial_fn=policy_naming_trial,
     )
     assert sorted(Path(out).name for out in summaries) == [
+        "friction_force_penalty",
         "friction_haptic_sphere",
-        "friction_haptic_sphere_cloth",
+        "table1_force_penalty",
         "table1_haptic_sphere",
-        "table1_haptic_sphere_cloth",
     ]
-    cloth = [
-        json.loads(line)
-        for line in open(tmp_path / "friction_haptic_sphere_cloth" / "trials.jsonl")
-    ]
-    assert len(cloth) == 26 and all(
-        r["scenario_text"] == "policy: haptic_sphere_cloth" for r in cloth
-    )
+    for out in summaries:
+        records = [json.loads(line) for line in open(Path(out) / "trials.jsonl")]
+        assert len(records) == (26 if Path(out).name.startswith("friction") else 4)
+        assert {r["controller"] for r in records} == {"haptic"}
+        assert {r["policy"] for r in records} == {Path(out).name.partition("_")[2]}
 
 
 def test_bad_settings_are_clear_errors(tmp_path):
