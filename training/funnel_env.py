@@ -388,6 +388,41 @@ def step_spheres(
     )
 
 
+@dataclasses.dataclass
+class EpisodeStep:
+    """What :func:`step_episodes` returns, one entry per episode."""
+
+    spheres: StepResult
+    wall_shift: np.ndarray  # (n, 3) [m], after the step
+    terminated: np.ndarray  # (n,) bool
+    truncated: np.ndarray  # (n,) bool
+
+
+def step_episodes(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    axes: np.ndarray,
+    geometry: np.ndarray,
+    task: FunnelTask,
+    wall_shift: np.ndarray,
+    wall_velocities: np.ndarray,
+    trailing: np.ndarray,
+    steps: np.ndarray,
+) -> EpisodeStep:
+    """One step of n episodes: the walls move by ``time_step * wall_velocities`` (n, 3)
+    [m/s] from ``wall_shift`` (n, 3) [m], the spheres step (:func:`step_spheres`), and each
+    episode ends: terminated as the step says, or a trailing one (``trailing`` (n,) bool)
+    after ``trailing_steps``; else truncated after ``max_episode_steps``. ``steps`` (n,)
+    counts each episode's steps, this one included."""
+    wall_shift = wall_shift + task.time_step * wall_velocities
+    spheres = step_spheres(
+        positions, velocities, axes, geometry, task, wall_shift=wall_shift, trailing=trailing
+    )
+    terminated = spheres.terminated | (trailing & (steps >= task.trailing_steps))
+    truncated = ~terminated & (steps >= task.max_episode_steps)
+    return EpisodeStep(spheres, wall_shift, terminated, truncated)
+
+
 def straight_path_blocked(
     positions: np.ndarray, axes: np.ndarray, geometry: np.ndarray, task: FunnelTask
 ) -> np.ndarray:
@@ -535,29 +570,32 @@ class FunnelSphereEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         velocity = np.asarray(action, dtype=np.float64).reshape(1, 3)
-        self._wall_shift = self._wall_shift + self.task.time_step * self._wall_velocity
-        result = step_spheres(
+        self._steps += 1
+        step = step_episodes(
             self._position,
             velocity,
             self._axis,
             self._geometry_row,
             self.task,
-            wall_shift=self._wall_shift,
-            trailing=self._trailing,
+            self._wall_shift,
+            self._wall_velocity,
+            self._trailing,
+            np.array([self._steps]),
         )
-        self._position = result.positions
-        self._steps += 1
-        trailing = bool(self._trailing[0])
-        terminated = bool(result.terminated[0]) or (
-            trailing and self._steps >= self.task.trailing_steps
-        )
-        truncated = not terminated and self._steps >= self.task.max_episode_steps
+        result = step.spheres
+        self._position, self._wall_shift = result.positions, step.wall_shift
         info = {
             "reached": bool(result.reached[0]),
             "deep_penetration": bool(result.deep[0]),
-            "trailing": trailing,
+            "trailing": bool(self._trailing[0]),
         }
-        return result.observations[0], float(result.rewards[0]), terminated, truncated, info
+        return (
+            result.observations[0],
+            float(result.rewards[0]),
+            bool(step.terminated[0]),
+            bool(step.truncated[0]),
+            info,
+        )
 
 
 class BatchedFunnelVecEnv(VecEnv):
@@ -635,23 +673,21 @@ class BatchedFunnelVecEnv(VecEnv):
         self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 3)
 
     def step_wait(self):
-        self._wall_shift += self.task.time_step * self._wall_velocities
-        result = step_spheres(
+        self._steps += 1
+        step = step_episodes(
             self._positions,
             self._actions,
             self._axes,
             self._geometry_rows,
             self.task,
-            wall_shift=self._wall_shift,
-            trailing=self._trailing,
+            self._wall_shift,
+            self._wall_velocities,
+            self._trailing,
+            self._steps,
         )
-        self._positions = result.positions
-        self._steps += 1
-        terminated = result.terminated | (
-            self._trailing & (self._steps >= self.task.trailing_steps)
-        )
-        truncated = ~terminated & (self._steps >= self.task.max_episode_steps)
-        dones = terminated | truncated
+        result, truncated = step.spheres, step.truncated
+        self._positions, self._wall_shift = result.positions, step.wall_shift
+        dones = step.terminated | truncated
         observations = result.observations
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         done_indices = np.flatnonzero(dones)

@@ -107,6 +107,41 @@ def test_batched_env_has_the_single_env_dynamics():
         np.testing.assert_array_equal(batched_observation[0], observation)
 
 
+@pytest.mark.parametrize(
+    ("trailing_fraction", "max_episode_steps", "expected_ends"),
+    [
+        (0.0, 5, {"truncated", "deep", "end"}),  # the end: the target
+        (1.0, 12, {"deep", "end"}),  # the end: the trailing duration, 12 steps
+        (1.0, 8, {"truncated", "deep"}),
+    ],
+)
+def test_batched_env_steps_episodes_as_the_single_env_through_every_end(
+    trailing_fraction, max_episode_steps, expected_ends
+):
+    """Many episodes, each to its end (target, deep penetration, trailing duration or step
+    limit): one batched env and the single env, seeded alike, step and end them alike."""
+    task = dataclasses.replace(
+        FunnelTask(), trailing_fraction=trailing_fraction, max_episode_steps=max_episode_steps
+    )
+    single = FunnelSphereEnv(task=task)
+    dut = BatchedFunnelVecEnv(1, task=task, seed=4)
+    observation = single.reset(seed=4)[0]
+    np.testing.assert_array_equal(dut.reset()[0], observation)
+    ends = set()
+    for action in np.random.default_rng(2).uniform(-1.5, 1.5, (600, 3)).astype(np.float32):
+        observation, reward, terminated, truncated, info = single.step(action)
+        batched_observation, batched_reward, done, infos = dut.step(action[None])
+        assert batched_reward[0] == np.float32(reward)
+        assert done[0] == (terminated or truncated)
+        if done[0]:
+            assert infos[0]["TimeLimit.truncated"] == truncated
+            np.testing.assert_array_equal(infos[0]["terminal_observation"], observation)
+            ends.add("truncated" if truncated else "deep" if info["deep_penetration"] else "end")
+            observation = single.reset()[0]
+        np.testing.assert_array_equal(batched_observation[0], observation)
+    assert ends == expected_ends
+
+
 def test_batched_env_resets_finished_episodes():
     dut = BatchedFunnelVecEnv(64, seed=0)
     observations = dut.reset()
