@@ -1,7 +1,7 @@
 """Fine-tune the haptic-sphere policy on the cloth.
 
     python training/finetune_on_cloth.py --task tube             # train (or resume)
-    python training/finetune_on_cloth.py --task tube --evaluate  # the same, then sweep and Table I
+    python training/finetune_on_cloth.py --task tube --evaluate  # then sweep and Table I
 
 Starts from the shipped `haptic_sphere` policy (`--policy-seed`), in the frame its
 `policy.yaml` names (loaded through `models/policy.py`, trained as
@@ -24,8 +24,8 @@ Budget: `--budget-minutes` (60) of wall time over every run of the command, coun
 the workers' start (the F_max lookup left out). `clock.json` in the work dir is brought up
 to date every `CLOCK_PERIOD` seconds, so that the time a killed run spent after its last
 checkpoint counts too. An iteration starts only while the time spent plus the longest
-iteration so far fits in the budget (the first always starts); `--iterations` caps their
-number. The TRPO settings are the starting policy's own funnel training settings (its
+iteration so far fits in the budget (no workers start when it does not); `--iterations`
+caps their number. The TRPO settings are the starting policy's own funnel training settings (its
 `policy.yaml`), `steps_per_iteration` included, so that the fine-tune takes the same kind of
 step as the training it continues; `--steps-per-iteration` replaces that value for short
 checks (recorded in `policy.yaml` like every setting).
@@ -40,13 +40,15 @@ Writes:
   the rollout's env steps per second, the episodes finished, their mean return and length,
   and the share of successes, tears and time-limit ends.
 
-`--evaluate` then runs, under Table I's protocol (`diagrams/evaluate.py`: its trial counts,
-batch seed 0, frictions, and each garment's probe F_max), the friction sweep of the tube and
-Table I's four tasks for the haptic controller with the funnel-trained policy and with the
-fine-tuned one (scenario field `policy`; each trial record names its `policy`), into
-`results/finetune/{friction,table1}_{haptic_sphere,<fine-tuned policy>}/`. The fine-tuned
-policy is found by its name: `--output` must then be `models/policies/<name>/seed_<policy
-seed>/`. `--trials N` replaces both trial counts, for short checks only.
+`--evaluate` (which trains nothing) runs, under Table I's protocol (`diagrams/evaluate.py`:
+its trial counts, batch seed 0, frictions, and each garment's probe F_max), the friction
+sweep of the tube and Table I's four tasks for the haptic controller with the
+funnel-trained policy and with the fine-tuned one (scenario field `policy`; each trial
+record names its `policy`), into
+`results/finetune/{friction,table1}_{haptic_sphere,<fine-tuned policy>}/`, each summary's
+config naming the policy and the SHA-256 of its weights. The fine-tuned policy is found by
+its name: `--output` must then be `models/policies/<name>/seed_<policy seed>/`. `--workers`
+is then the evaluation's; `--trials N` replaces both trial counts, for short checks only.
 """
 
 from __future__ import annotations
@@ -77,7 +79,7 @@ from tqdm import tqdm  # noqa: E402
 from diagrams.batch import parse_frictions  # noqa: E402
 from diagrams.dressing_env import TEAR_FAILURES, TIME_LIMIT_FAILURES, DressingEnv  # noqa: E402
 from diagrams.evaluate import SWEEP_FRICTIONS  # noqa: E402
-from models.policy import SpherePolicy, policy_directory  # noqa: E402
+from models.policy import POLICY_FILE, SpherePolicy, policy_directory  # noqa: E402
 from training.train import export_policy, library_versions, source_revision, trpo_learner  # noqa: E402
 
 START_POLICY = "haptic_sphere"
@@ -472,8 +474,10 @@ def plot_learning_curve(results: Path) -> None:
     plt.close(figure)
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def weights_sha256(directory: Path) -> str:
+    """The SHA-256 of the weights file of the policy in `directory`."""
+    weights = SpherePolicy.load(directory).metadata["weights"]
+    return hashlib.sha256((directory / weights).read_bytes()).hexdigest()
 
 
 def finetune_metadata(
@@ -489,7 +493,7 @@ def finetune_metadata(
     metadata["started_from"] = {
         "policy": START_POLICY,
         "policy_seed": config.policy_seed,
-        "weights_sha256": _sha256(start_dir / start.metadata["weights"]),
+        "weights_sha256": weights_sha256(start_dir),
         "funnel_training": start.metadata.get("training"),
         "library_versions": start.metadata.get("library_versions"),
     }
@@ -546,8 +550,8 @@ def finetune(
     work_dir: Path,
     progress_bar: bool = True,
 ) -> dict:
-    """Trains (resuming from `work_dir` when it holds a checkpoint) and exports to
-    `output`; returns a summary."""
+    """Trains (resuming from `work_dir` when it holds a checkpoint) while the budget has
+    room, and exports to `output`; returns a summary."""
     torch.set_num_threads(1)  # two threads collapse to a fraction of the speed on 2 cores
     start_dir = policy_directory(START_POLICY, config.policy_seed)
     start = SpherePolicy.load(start_dir)
@@ -559,6 +563,45 @@ def finetune(
     truncate_curve(results, state["iteration"] if state else 0)
     clock = WallClock(work_dir)  # from here on the budget counts
     budget_seconds = 60.0 * config.budget_minutes
+    done, longest = (state["iteration"], state["longest_iteration_seconds"]) if state else (0, 0)
+    model = None
+    if config.iterations > done and clock.seconds() + longest <= budget_seconds:
+        model, state = _train(
+            config, start, start_dir, f_max, state, work_dir, results, clock, progress_bar
+        )
+    if state is None or state["iteration"] == 0:
+        raise ValueError(
+            f"the budget of {config.budget_minutes} minutes was spent ({work_dir / CLOCK}) "
+            "before a first iteration finished"
+        )
+    if model is None:
+        model = TRPO.load(work_dir / state["checkpoint"], device="cpu")
+    name = policy_name(output, config.policy_seed) or OUTPUT_POLICY
+    metadata = finetune_metadata(config, start, start_dir, state, name)
+    export_policy(model, output, metadata)
+    return {
+        "output": str(output),
+        "iterations": state["iteration"],
+        "timesteps": state["timesteps"],
+        "wall_seconds": state["wall_seconds"],
+        "clock_seconds": round(clock.tick(force=True), 1),
+    }
+
+
+def _train(
+    config: FinetuneConfig,
+    start: SpherePolicy,
+    start_dir: Path,
+    f_max,
+    state: dict | None,
+    work_dir: Path,
+    results: Path,
+    clock: WallClock,
+    progress_bar: bool,
+) -> tuple[TRPO, dict]:
+    """The workers, the model (from the checkpoint of `state`, or the start's weights if
+    None) and its training until the budget or the iterations run out; the model and the
+    state of its last checkpoint."""
     env = _vec_env(config)
     try:
         if state is not None:
@@ -577,35 +620,22 @@ def finetune(
             }
             model = build_model(config, start, env)
             load_start_weights(model, start_dir)
-        remaining = config.iterations - state["iteration"]
-        spent = clock.tick(force=True)
-        if remaining > 0 and spent + state["longest_iteration_seconds"] <= budget_seconds:
-            state["runs"].append(
-                {"from_iteration": state["iteration"], **source_revision(), "host": platform.node()}
-            )
-            callback = IterationCallback(
-                work_dir, results, state, clock, budget_seconds, progress_bar
-            )
-            model.learn(
-                total_timesteps=remaining * config.steps_per_iteration,
-                callback=callback,
-                reset_num_timesteps=False,
-            )
-            if not callback.stopped:
-                callback.finish_iteration()  # the last iteration has no next rollout
+        state["runs"].append(
+            {"from_iteration": state["iteration"], **source_revision(), "host": platform.node()}
+        )
+        callback = IterationCallback(
+            work_dir, results, state, clock, 60.0 * config.budget_minutes, progress_bar
+        )
+        model.learn(
+            total_timesteps=(config.iterations - state["iteration"]) * config.steps_per_iteration,
+            callback=callback,
+            reset_num_timesteps=False,
+        )
+        if not callback.stopped:
+            callback.finish_iteration()  # the last iteration has no next rollout
     finally:
         env.close()
-        clock.tick(force=True)
-    name = policy_name(output, config.policy_seed) or OUTPUT_POLICY
-    metadata = finetune_metadata(config, start, start_dir, state, name)
-    export_policy(model, output, metadata)
-    return {
-        "output": str(output),
-        "iterations": state["iteration"],
-        "timesteps": state["timesteps"],
-        "wall_seconds": state["wall_seconds"],
-        "clock_seconds": round(clock.seconds(), 1),
-    }
+    return model, state
 
 
 def evaluate_both(
@@ -657,6 +687,9 @@ def evaluate_both(
                     "tasks": list(tasks),
                     "controllers": ["haptic"],
                     "policy": name,
+                    "policy_weights_sha256": weights_sha256(
+                        policy_directory(name, config.policy_seed)
+                    ),
                     "trials": count,
                     "seed": 0,
                     "policy_seeds": [config.policy_seed],
@@ -720,21 +753,26 @@ def main(argv: list[str] | None = None) -> int:
     work_dir = args.work_dir or args.results / "checkpoint"
     if args.trials is not None and not (args.evaluate and args.trials >= 1):
         parser.error("--trials needs --evaluate and is >= 1")
-    policy = policy_name(output, args.policy_seed)
-    if args.evaluate and policy is None:
-        parser.error(
-            "--evaluate finds the fine-tuned policy by its name: --output must be "
-            f"{policy_directory('<name>', args.policy_seed)}, got {output}"
-        )
-    try:
-        DressingEnv(task=config.task, scenario_text=config.scenario_text)  # a clear error early
-        summary = finetune(config, output, args.results, work_dir, not args.no_progress)
-    except (ScenarioError, ValueError) as error:
-        parser.error(str(error))
     if args.evaluate:
-        summary["evaluation"] = evaluate_both(
-            config, args.results, args.workers, policy=policy, trials=args.trials
-        )
+        policy = policy_name(output, args.policy_seed)
+        if policy is None:
+            parser.error(
+                "--evaluate finds the fine-tuned policy by its name: --output must be "
+                f"{policy_directory('<name>', args.policy_seed)}, got {output}"
+            )
+        if not (output / POLICY_FILE).is_file():
+            parser.error(f"no policy in {output}: fine-tune it first (without --evaluate)")
+        summary = {
+            "evaluation": evaluate_both(
+                config, args.results, args.workers, policy=policy, trials=args.trials
+            )
+        }
+    else:
+        try:
+            DressingEnv(task=config.task, scenario_text=config.scenario_text)  # a clear error
+            summary = finetune(config, output, args.results, work_dir, not args.no_progress)
+        except (ScenarioError, ValueError) as error:
+            parser.error(str(error))
     print(json.dumps(summary))
     return 0
 

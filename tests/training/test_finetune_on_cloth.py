@@ -122,8 +122,9 @@ def test_a_run_checkpoints_resumes_after_a_kill_and_exports_the_shipped_format(t
 
 
 def test_evaluate_needs_the_policy_under_its_name(tmp_path):
-    with pytest.raises(SystemExit):
-        main(["--evaluate", "--output", str(tmp_path / "policy"), "--results", str(tmp_path)])
+    for output in (tmp_path / "policy", policy_directory("no_such_policy")):
+        with pytest.raises(SystemExit):
+            main(["--evaluate", "--output", str(output), "--results", str(tmp_path)])
     assert policy_name(policy_directory("haptic_sphere_cloth", 2), 2) == "haptic_sphere_cloth"
     assert policy_name(policy_directory("haptic_sphere_cloth", 2), 0) is None
     assert policy_name(tmp_path / "policy", 0) is None
