@@ -37,8 +37,9 @@ Writes:
   under `started_from`) and `weights.npz`, the shipped format;
 - `results/finetune/learning_curve.csv` and `.png` (`--results`): per iteration the
   timesteps, wall time of all runs [s], the iteration's and its rollout's wall time [s],
-  the rollout's env steps per second, the episodes finished, their mean return and length,
-  and the share of successes, tears and time-limit ends.
+  the rollout's env steps per second, the machine's 1-minute load average at its end (near
+  the number of workers when nothing else runs), the episodes finished, their mean return
+  and length, and the share of successes, tears and time-limit ends.
 
 `--evaluate` (which trains nothing) runs, under Table I's protocol (`diagrams/evaluate.py`:
 its trial counts, batch seed 0, frictions, and each garment's probe F_max), the friction
@@ -98,6 +99,7 @@ CURVE_COLUMNS = (
     "iteration_seconds",
     "rollout_seconds",
     "env_steps_per_second",
+    "load_average",
     "episodes",
     "mean_return",
     "mean_length",
@@ -295,6 +297,7 @@ class IterationCallback(BaseCallback):
         work_dir: Path,
         results: Path,
         state: dict,
+        run: dict,
         clock: WallClock,
         budget_seconds: float,
         progress_bar: bool,
@@ -302,6 +305,7 @@ class IterationCallback(BaseCallback):
         super().__init__()
         self._work_dir, self._results = work_dir, results
         self._state = state
+        self._run: dict | None = run  # joins the state's `runs` with its first iteration
         self._clock = clock
         self._budget_seconds = budget_seconds
         self._progress_bar = progress_bar
@@ -363,6 +367,9 @@ class IterationCallback(BaseCallback):
             return sum(1 for failure in failures if selected(failure)) / count if count else 0.0
 
         steps = int(self.model.num_timesteps) - self._state["timesteps"]
+        if self._run is not None:
+            self._state["runs"].append(self._run)
+            self._run = None
         self._state["iteration"] += 1
         self._state["timesteps"] = int(self.model.num_timesteps)
         self._state["wall_seconds"] = round(self._clock.tick(force=True), 1)
@@ -376,6 +383,7 @@ class IterationCallback(BaseCallback):
             "iteration_seconds": round(iteration_seconds, 1),
             "rollout_seconds": round(rollout_seconds, 1),
             "env_steps_per_second": round(steps / rollout_seconds, 2),
+            "load_average": os.getloadavg()[0],
             "episodes": count,
             "mean_return": float(np.mean([r for r, _, _ in episodes])) if count else "",
             "mean_length": float(np.mean([n for _, n, _ in episodes])) if count else "",
@@ -620,11 +628,9 @@ def _train(
             }
             model = build_model(config, start, env)
             load_start_weights(model, start_dir)
-        state["runs"].append(
-            {"from_iteration": state["iteration"], **source_revision(), "host": platform.node()}
-        )
+        run = {"from_iteration": state["iteration"], **source_revision(), "host": platform.node()}
         callback = IterationCallback(
-            work_dir, results, state, clock, 60.0 * config.budget_minutes, progress_bar
+            work_dir, results, state, run, clock, 60.0 * config.budget_minutes, progress_bar
         )
         model.learn(
             total_timesteps=(config.iterations - state["iteration"]) * config.steps_per_iteration,

@@ -80,7 +80,7 @@ def test_a_run_checkpoints_resumes_after_a_kill_and_exports_the_shipped_format(t
     # What a kill during iteration 2, after its row and model were written but before its
     # state, leaves: the row and the model are dropped, the clock's time counts.
     with open(tmp_path / "results" / "learning_curve.csv", "a") as file:
-        file.write("2,96,1.0,,,,,,,,,\n")
+        file.write("2,96,1.0,,,,,,,,,,\n")
     (work_dir / "checkpoint_0002.zip").write_bytes(b"not a model")
     clock = json.loads((work_dir / "clock.json").read_text())["wall_seconds"] + 1000.0
     (work_dir / "clock.json").write_text(json.dumps({"wall_seconds": clock}))
@@ -119,6 +119,8 @@ def test_a_run_checkpoints_resumes_after_a_kill_and_exports_the_shipped_format(t
     assert main([*arguments, "--iterations", "3", "--budget-minutes", str(budget / 60)]) == 0
     assert json.loads((work_dir / "state.json").read_text())["iteration"] == 2
     assert json.loads((work_dir / "clock.json").read_text())["wall_seconds"] < budget
+    metadata = yaml.safe_load((tmp_path / "policy" / POLICY_FILE).read_text())
+    assert len(metadata["cloth_finetuning"]["runs"]) == 2  # a run that trained nothing: none
 
 
 def test_evaluate_needs_the_policy_under_its_name(tmp_path):
