@@ -34,6 +34,7 @@ if __package__ in (None, ""):
 from diagrams.batch import TrialSpec, spec_scenario  # noqa: E402
 from diagrams.dressing import make_garment  # noqa: E402
 from diagrams.trial import run_trial  # noqa: E402
+from models.garments.generators import GENERATORS  # noqa: E402
 from systems.loop_crossing import loop_plane_coordinates  # noqa: E402
 
 # Outcome fields a rerun must reproduce exactly.
@@ -67,6 +68,11 @@ COLUMNS = (
     "max_edge_strain",  # [-] largest strain of an edge that can tear
     "max_jaw_strain",  # [-] largest strain of an edge at a pin (not a tear)
 )
+
+
+# [m] the generated T-shirt's body half width (`make_tshirt`'s `half_width`): the sleeves lie
+# beyond it.
+TSHIRT_BODY_HALF_WIDTH = 0.23
 
 
 class TraceError(ValueError):
@@ -110,17 +116,27 @@ def record_spec(record: dict, scenario_text: str = "") -> TrialSpec:
 
 
 class _Tracer:
-    """Reads the Diagram's exported ports after every step into rows of `COLUMNS`."""
+    """Reads the Diagram's ports after every step into rows of `COLUMNS` and the contact
+    columns of `_contact_by_body`."""
 
-    def __init__(self, settle: float, interpolation: float, route: list[tuple[str, np.ndarray]]):
+    def __init__(
+        self,
+        settle: float,
+        interpolation: float,
+        route: list[tuple[str, np.ndarray]],
+        regions: dict[str, np.ndarray] | None = None,
+    ):
         """`route`: (name, vertex indices) of each loop in the order the limb passes them.
         Each loop's plane is oriented from the previous loop's centroid (the first loop's
-        from the hand at the start of control), as the TrialMonitor orients the last."""
+        from the hand at the start of control), as the TrialMonitor orients the last.
+        `regions`: name -> vertex indices of garment regions (e.g. a shirt's back) whose
+        contact with each limb body gets its own columns."""
         self._settle = settle
         self._control_start = settle + interpolation
         self._route = route
         self._route_start: np.ndarray | None = None
         self._beyond = np.nan
+        self._regions = regions or {}
         self.rows: list[dict] = []
         self.crossings: list[dict] = []
         self._last: tuple[float, np.ndarray] | None = None
@@ -175,6 +191,7 @@ class _Tracer:
                 }
             )
         self._beyond = beyond
+        contact = self._contact_by_body(diagram, root_context, sensors)
         phase = (
             "settle"
             if time < self._settle
@@ -204,8 +221,62 @@ class _Tracer:
                 "exit_radius": radius,
                 "max_edge_strain": float(value("max_edge_strain")[0]),
                 "max_jaw_strain": float(value("max_jaw_strain")[0]),
+                **contact,
             }
         )
+
+    def _contact_by_body(self, diagram, root_context, sensors: np.ndarray) -> dict[str, float]:
+        """Per limb body b, `contact_<b>` [N]: the largest binned contact force of b's
+        sensors (each cloth vertex to its nearest sensor, as the force binner bins), and per
+        region r `contact_<b>_from_<r>` [N]: the same for the vertices of r alone."""
+        geometry = diagram.GetSubsystemByName("manipulator_geometry")
+        cloth = diagram.GetSubsystemByName("cloth")
+        forces = (
+            cloth.get_contact_forces_output_port()
+            .Eval(cloth.GetMyContextFromRoot(root_context))
+            .reshape(-1, 3)
+        )
+        vertices = (
+            cloth.get_vertex_positions_output_port()
+            .Eval(cloth.GetMyContextFromRoot(root_context))
+            .reshape(-1, 3)
+        )
+        bodies = [sensor.body_name for sensor in geometry.sensors()]
+        touched = np.flatnonzero(np.any(forces != 0.0, axis=1))
+        nearest = np.argmin(
+            np.linalg.norm(vertices[touched, None, :] - sensors[None, :, :], axis=2), axis=1
+        )
+        sets = {
+            "": touched,
+            **{
+                f"_from_{name}": np.intersect1d(touched, members)
+                for name, members in self._regions.items()
+            },
+        }
+        columns = {}
+        for suffix, members in sets.items():
+            keep = np.isin(touched, members)
+            binned = np.zeros_like(sensors)
+            np.add.at(binned, nearest[keep], forces[touched[keep]])
+            magnitude = np.linalg.norm(binned, axis=1)
+            for body in dict.fromkeys(bodies):
+                rows = [i for i, name in enumerate(bodies) if name == body]
+                columns[f"contact_{body}{suffix}"] = float(magnitude[rows].max())
+        return columns
+
+
+def garment_regions(scenario) -> dict[str, np.ndarray]:
+    """Regions of the scenario's garment for the contact columns: for a generated T-shirt,
+    `back`, the body's back panel (its canonical frame's +y half within the body's half
+    width, `models/garments/generators.py`: the lattice's back centre is at +y); none
+    otherwise."""
+    config = scenario.garment
+    if config.description or config.generator != "tshirt":
+        return {}
+    generator = GENERATORS[config.generator]
+    canonical = (generator(config.resolution) if config.resolution else generator()).vertices
+    back = (canonical[:, 1] > 0.0) & (np.abs(canonical[:, 0]) <= TSHIRT_BODY_HALF_WIDTH)
+    return {"back": np.flatnonzero(back)}
 
 
 def trace(record: dict, scenario_text: str = "") -> tuple[dict, list[dict], list[dict]]:
@@ -216,7 +287,9 @@ def trace(record: dict, scenario_text: str = "") -> tuple[dict, list[dict], list
     # Loop indices do not depend on the garment's drawn pose.
     garment, _ = make_garment(scenario.garment, np.random.default_rng(scenario.seed))
     route = [(name, garment.loops[name]) for name in garment.route]
-    tracer = _Tracer(scenario.timing.settle, scenario.timing.interpolation, route)
+    tracer = _Tracer(
+        scenario.timing.settle, scenario.timing.interpolation, route, garment_regions(scenario)
+    )
     result = run_trial(scenario, observer=tracer).to_dict()
     return result, tracer.rows, tracer.crossings
 
@@ -299,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with (out / "trace.csv").open("w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=COLUMNS)
+        writer = csv.DictWriter(file, fieldnames=list(rows[0]) if rows else COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
     plot_trace(rows, result, out / "trace.png", reproduced=not differences)
@@ -318,6 +391,7 @@ def main(argv: list[str] | None = None) -> int:
                 "reproduced": not differences,
                 "differences": differences,
                 "crossings": crossings,
+                **({"rerun_error": result["message"]} if result.get("message") else {}),
             }
         )
     )

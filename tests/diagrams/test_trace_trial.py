@@ -3,11 +3,13 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from diagrams import trace_trial
 from diagrams.batch import make_specs, run_batch
-from diagrams.trace_trial import COLUMNS, TraceError, agreement, record_spec
+from diagrams.trace_trial import COLUMNS, TraceError, agreement, garment_regions, record_spec
+from models.garments.generators import make_tshirt
 
 SHORT_TRIAL = "timing: {settle: 0.5, interpolation: 0.25, control: 1.0}"
 
@@ -31,7 +33,9 @@ def test_the_traced_rerun_reproduces_the_record_exactly(batch, tmp_path):
     assert all(crossing["loop"] == "exit" for crossing in summary["crossings"])
     with (tmp_path / "trace.csv").open() as file:
         rows = list(csv.DictReader(file))
-    assert tuple(rows[0]) == COLUMNS
+    assert tuple(rows[0])[: len(COLUMNS)] == COLUMNS
+    # The contact columns, one per limb body (the tube task's limb is one sphere).
+    assert [name for name in rows[0] if name.startswith("contact_")]
     # One row per 0.01 s step up to the trial's end, and the phases in order.
     assert len(rows) == pytest.approx(record["sim_seconds"] / 0.01, abs=2)
     phases = [row["phase"] for row in rows]
@@ -55,3 +59,18 @@ def test_a_key_that_needs_the_batch_override_is_refused(batch):
     _, record = batch
     with pytest.raises(TraceError, match="scenario_text"):
         record_spec(record)
+
+
+def test_a_generated_tshirt_has_a_back_region_and_other_garments_none():
+    from diagrams.scenarios import load_scenario
+
+    back = garment_regions(load_scenario("tshirt", controller="linear", seed=0))["back"]
+    garment = make_tshirt()
+    assert 0.2 * garment.num_vertices < len(back) < 0.5 * garment.num_vertices
+    assert (garment.vertices[back, 1] > 0).all()
+    # The back is the body's: no vertex of a sleeve opening belongs to it.
+    openings = np.concatenate(
+        [garment.loops[name] for name in ("left_sleeve_opening", "right_sleeve_opening")]
+    )
+    assert not np.isin(openings, back).any()
+    assert garment_regions(load_scenario("tube", controller="linear", seed=0)) == {}
