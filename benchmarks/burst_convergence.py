@@ -2,12 +2,13 @@
 
     python benchmarks/burst_convergence.py [--tasks shorts jacket tshirt tube]
         [--substeps 20 40 80] [--sweep 160 320 ...] [--no-frictionless] [--resolution halved]
-        [--variants SUBSTEPS:ITERATIONS[:RHO[:DELAY]] ...] [--out FILE]
+        [--variants SUBSTEPS:ITERATIONS[:RHO[:DELAY[:CONTACT]]] ...] [--out FILE]
 
 For each task: the burst specimen of `diagrams/probe.py` (step 7) as the task's F_max
 sees it (`calibrate.probe_setup`: the garment's fabric and median edge length, the
 leading sensor's probe radius, the trials' cloth with the probe's friction; with
-`--resolution halved` the specimen's edges are half the garment's median), and
+`--resolution halved` the specimen's edges are half the garment's median, with `--spacing`
+the given length; the clamp radius follows `probe.burst_specimen`'s rule), and
 
 - `f_max_reference` [N]: the quasi-static, converged burst test of the same discrete
   model (`benchmarks.burst_reference`), with the probe's friction; its site spread, limit
@@ -31,7 +32,10 @@ leading sensor's probe radius, the trials' cloth with the probe's friction; with
 With `--variants`, one more line per variant and task (`"benchmark": "burst_variant"`):
 the burst test stepped by `benchmarks.burst_solvers` with that many substeps, constraint
 sweeps per substep (`iterations`) and Chebyshev spectral radius `rho` (0: plain
-iterations) started after `delay` sweeps, its `f_max` [N], `ratio` to the task's
+iterations) started after `delay` sweeps, `contact` (where the tethers and the ball act:
+`last`, after the substep's last sweep as in the trials; `every`, the trials' projection
+after every sweep; `multiplier`, the ball as a constraint of the sweep, see
+`benchmarks.burst_solvers`), its `f_max` [N], `ratio` to the task's
 reference, `sweeps_per_step` (substeps x iterations: the cost of the constraint solve) and
 `unstable` where the variant blew up. No trial uses these solvers.
 
@@ -82,13 +86,18 @@ def measure(
     frictionless: bool = True,
     options: dict | None = None,
     resolution: str = "mesh",
+    spacing: float | None = None,
 ) -> dict:
     """The JSON line of one task (module docstring); `options` go to
     `burst_reference.reference_site` (tolerances, depth step); `resolution` "halved" meshes
-    the specimen at half the garment's median edge length."""
+    the specimen at half the garment's median edge length; a `spacing` [m] replaces it
+    (resolution "given")."""
     options = options or {}
     setup = calibrate.probe_setup(load_scenario(task))
-    spacing = probe.median_edge_length(setup.vertices, setup.faces) / RESOLUTIONS[resolution]
+    if spacing is None:
+        spacing = probe.median_edge_length(setup.vertices, setup.faces) / RESOLUTIONS[resolution]
+    else:
+        resolution = "given"
     params, radius, limit = setup.params, setup.radius, setup.limit_strain
     start = time.perf_counter()
     reference, model = burst_reference.reference_burst(params, spacing, radius, limit, **options)
@@ -169,17 +178,23 @@ def normalized_error(reference, curve, f_max: float, f_max_reference: float) -> 
     return errors
 
 
+VARIANT_FORMAT = "SUBSTEPS:ITERATIONS[:RHO[:DELAY[:CONTACT]]]"
+
+
 def parse_variant(text: str) -> tuple[int, burst_solvers.Solver]:
-    """`SUBSTEPS:ITERATIONS[:RHO[:DELAY]]` -> (substeps, `burst_solvers.Solver`)."""
+    """`VARIANT_FORMAT` (CONTACT one of `burst_solvers.CONTACTS`, default `last`) ->
+    (substeps, solver)."""
     parts = text.split(":")
-    if not 2 <= len(parts) <= 4:
-        raise ValueError(f"variant {text!r} is not SUBSTEPS:ITERATIONS[:RHO[:DELAY]]")
+    if not 2 <= len(parts) <= 5 or (len(parts) == 5 and parts[4] not in burst_solvers.CONTACTS):
+        raise ValueError(f"variant {text!r} is not {VARIANT_FORMAT}")
     substeps, iterations = int(parts[0]), int(parts[1])
     rho = float(parts[2]) if len(parts) > 2 else 0.0
     delay = int(parts[3]) if len(parts) > 3 else 0
     if substeps < 1 or iterations < 1 or not 0.0 <= rho < 1.0 or delay < 0:
         raise ValueError(f"variant {text!r} out of range")
-    return substeps, burst_solvers.Solver(iterations=iterations, rho=rho, delay=delay)
+    contact = parts[4] if len(parts) == 5 else "last"
+    solver = burst_solvers.Solver(iterations=iterations, rho=rho, delay=delay, contact=contact)
+    return substeps, solver
 
 
 def measure_variant(
@@ -196,6 +211,7 @@ def measure_variant(
         "iterations": solver.iterations,
         "rho": solver.rho,
         "delay": solver.delay,
+        "contact": solver.contact,
         "sweeps_per_step": substeps * solver.iterations,
         "f_max_reference": reference,
     }
@@ -215,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sweep", nargs="*", type=int, default=[], help="more substep counts")
     parser.add_argument("--no-frictionless", action="store_true", help="skip the mu = 0 reference")
     parser.add_argument("--resolution", choices=list(RESOLUTIONS), default="mesh")
+    parser.add_argument("--spacing", type=float, help="the specimen's edge length [m] instead")
     parser.add_argument("--depth-step", type=float, default=burst_reference.DEPTH_STEP)
     parser.add_argument("--force-tol", type=float, default=burst_reference.FORCE_TOL)
     parser.add_argument("--gap-tol", type=float, default=burst_reference.GAP_TOL)
@@ -231,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
     if any(count < 1 for count in args.substeps + args.sweep):
         parser.error("substep counts must be >= 1")
+    if args.spacing is not None and not args.spacing > 0:
+        parser.error("--spacing must be > 0")
     options = {
         "depth_step": args.depth_step,
         "force_tol": args.force_tol,
@@ -249,7 +268,12 @@ def main(argv: list[str] | None = None) -> int:
 
     for task in args.tasks:
         line = measure(
-            task, args.substeps + args.sweep, not args.no_frictionless, options, args.resolution
+            task,
+            args.substeps + args.sweep,
+            not args.no_frictionless,
+            options,
+            args.resolution,
+            args.spacing,
         )
         emit(line)
         for substeps, solver in variants:

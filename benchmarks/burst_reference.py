@@ -81,7 +81,9 @@ from systems.cloth import GRAVITY, ClothParams, TearEdges, make_topology
 from systems.cloth_kernels import SELF_COLLISION_EXCLUSION
 from systems.cloth_topology import ClothTopology
 
-# [m] friction's smoothing slip (Coulomb below it is a stiff spring).
+# [m] friction's smoothing slip (Coulomb below it is a stiff spring): 0.05% of a depth
+# increment; 1e-8 moves F_max by at most 0.1% but stalls Newton on the tube's stick-slip
+# particles (results/force_convergence/burst_reference.md).
 FRICTION_SMOOTHING = 1e-7
 # Defaults of the solver (see the module docstring): [N], [m], [m] depth increment,
 # [m] limit bisection.

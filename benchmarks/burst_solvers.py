@@ -8,11 +8,25 @@ multiplier lambda over the substep's sweeps, `dlambda = (-C - alpha~ lambda) /
 (sum_k w_k |grad_k C|^2 + alpha~)`, `alpha~ = alpha / h^2`), optionally accelerated by
 Chebyshev's semi-iterative method (Wang, "A Chebyshev semi-iterative approach for
 accelerating projective and position-based dynamics", SIGGRAPH Asia 2015): after sweep k
-the iterate (positions and multipliers) becomes `omega_k (sweep - iterate_{k-2}) +
+the iterate (positions and every multiplier, the ball's `multiplier` contact's included,
+kept >= 0 and within the friction cone) becomes `omega_k (sweep - iterate_{k-2}) +
 iterate_{k-2}`, with `omega = 1` for the first `delay` sweeps, then
 `omega = 2 / (2 - rho^2)`, then `omega <- 4 / (4 - rho^2 omega)`; rho [-] is the estimated
 spectral radius of one sweep. With `iterations` 1 it is the trials' substep (the same
-order of operations; tested against `probe.burst_test`).
+order of operations; tested against `probe.burst_test`). Where the tethers and the ball
+act (`Solver.contact`):
+
+- `last`: once, after the substep's last sweep, as in the trials;
+- `every`: the trials' projection after every sweep, its corrections (friction included)
+  summed into the contact impulse; a particle pushed out once is never pulled back, so the
+  sum can only grow within a substep;
+- `multiplier`: the ball as an inequality constraint of the Gauss-Seidel iteration after
+  every sweep, with an accumulated multiplier per particle, `lambda_n >= 0` [kg m]
+  (`dlambda_n = -C m`, C the distance past the contact radius, clamped so that the sum
+  stays >= 0: a particle that leaves the ball is pulled back only by what pushed it out)
+  and a tangential one, `|lambda_t| <= mu lambda_n`, that cancels the slip over the
+  ball's surface since the substep's start (Coulomb at position level, as the trials'
+  friction); the contact impulse is their sum. Spheres only (the burst probe).
 
 Everything but the constraint sweeps is the trials' own kernel functions (prediction,
 tethers, capsule collision with friction, contact impulses, velocities). Self-collision is
@@ -43,17 +57,27 @@ from systems.cloth_kernels import (
 )
 from systems.cloth_topology import LANES, ClothTopology
 
+# Where the tethers and the ball act in a substep (module docstring); the kernel takes the
+# index.
+CONTACTS = ("last", "every", "multiplier")
+
 
 @dataclass(frozen=True)
 class Solver:
     """iterations [-] constraint sweeps per substep; rho [-] Chebyshev's spectral radius
     estimate (0: no acceleration); delay [-] plain sweeps before it starts; gamma [-] the
-    under-relaxation of each sweep (1: none)."""
+    under-relaxation of each sweep (1: none); contact: one of `CONTACTS` (module
+    docstring)."""
 
     iterations: int = 1
     rho: float = 0.0
     delay: int = 0
     gamma: float = 1.0
+    contact: str = "last"
+
+    def __post_init__(self):
+        if self.contact not in CONTACTS:
+            raise ValueError(f"contact must be one of {CONTACTS}, got {self.contact!r}")
 
 
 @njit(cache=True)
@@ -115,6 +139,84 @@ def _sweep_stretch(x, edge_i, edge_j, rest, compliance_tilde, inverse_mass, lam)
 
 
 @njit(cache=True)
+def _contact_multipliers(
+    x,
+    x0,
+    mass,
+    caps_now,
+    caps_before,
+    thickness,
+    friction,
+    candidates,
+    counts,
+    lam_n,
+    lam_t,
+):
+    """One Gauss-Seidel pass of the ball's contact constraints (the `multiplier` contact of
+    the module docstring) on the padded flat positions x, x0 (substep start); lam_n (N,),
+    lam_t (N, 3) [kg m] the particles' accumulated multipliers (the substep's contact
+    impulse is `(lambda_n n + lambda_t) / h`, `_add_contact_impulses`)."""
+    for k in range(caps_now.shape[0]):
+        cx, cy, cz = caps_now[k, 0], caps_now[k, 1], caps_now[k, 2]
+        mx = cx - caps_before[k, 0]
+        my = cy - caps_before[k, 1]
+        mz = cz - caps_before[k, 2]
+        reach = caps_now[k, 6] + thickness
+        for c in range(counts[k]):
+            i = candidates[k, c]
+            p = LANES * i
+            dx, dy, dz = x[p] - cx, x[p + 1] - cy, x[p + 2] - cz
+            distance = np.sqrt(dx * dx + dy * dy + dz * dz)
+            gap = distance - reach
+            if gap >= 0.0 and lam_n[i] == 0.0:
+                continue
+            nx, ny, nz = dx / distance, dy / distance, dz / distance
+            total = max(lam_n[i] - gap * mass[i], 0.0)
+            step = (total - lam_n[i]) / mass[i]
+            lam_n[i] = total
+            x[p] += step * nx
+            x[p + 1] += step * ny
+            x[p + 2] += step * nz
+            # Slip over the ball's surface since the substep's start, tangential part.
+            sx, sy, sz = x[p] - x0[p] - mx, x[p + 1] - x0[p + 1] - my, x[p + 2] - x0[p + 2] - mz
+            normal = sx * nx + sy * ny + sz * nz
+            sx, sy, sz = sx - normal * nx, sy - normal * ny, sz - normal * nz
+            tx = lam_t[i, 0] - mass[i] * sx
+            ty = lam_t[i, 1] - mass[i] * sy
+            tz = lam_t[i, 2] - mass[i] * sz
+            size = np.sqrt(tx * tx + ty * ty + tz * tz)
+            bound = friction * lam_n[i]
+            if size > bound:
+                scale = bound / size
+                tx, ty, tz = tx * scale, ty * scale, tz * scale
+            ux = (tx - lam_t[i, 0]) / mass[i]
+            uy = (ty - lam_t[i, 1]) / mass[i]
+            uz = (tz - lam_t[i, 2]) / mass[i]
+            lam_t[i, 0], lam_t[i, 1], lam_t[i, 2] = tx, ty, tz
+            x[p] += ux
+            x[p + 1] += uy
+            x[p + 2] += uz
+
+
+@njit(cache=True)
+def _add_contact_impulses(x, caps_now, thickness, candidates, counts, lam_n, lam_t, impulses):
+    """Add each candidate particle's contact multipliers `lambda_n n + lambda_t` [kg m] (n
+    its normal at the positions x) to impulses (LANES N,) [kg m], as the trials' step adds
+    mass times correction."""
+    for k in range(caps_now.shape[0]):
+        for c in range(counts[k]):
+            i = candidates[k, c]
+            if lam_n[i] == 0.0:
+                continue
+            p = LANES * i
+            dx, dy, dz = x[p] - caps_now[k, 0], x[p + 1] - caps_now[k, 1], x[p + 2] - caps_now[k, 2]
+            distance = np.sqrt(dx * dx + dy * dy + dz * dz)
+            impulses[p] += lam_n[i] * dx / distance + lam_t[i, 0]
+            impulses[p + 1] += lam_n[i] * dy / distance + lam_t[i, 1]
+            impulses[p + 2] += lam_n[i] * dz / distance + lam_t[i, 2]
+
+
+@njit(cache=True)
 def _step_burst(
     positions,
     velocities,
@@ -144,6 +246,7 @@ def _step_burst(
     rho,
     delay,
     gamma,
+    contact,
 ):
     num = positions.shape[0]
     h = dt / substeps
@@ -167,6 +270,8 @@ def _step_burst(
         for d in range(3, LANES):
             x[LANES * i + d] = 0.0
             v[LANES * i + d] = 0.0
+    lam_n = np.zeros(num)
+    lam_t = np.zeros((num, 3))
     lam_s = np.zeros(edge_i.shape[0])
     lam_b = np.zeros((hinge_index.shape[0], 3))
     # Chebyshev's iterates k - 1 and k - 2 (positions and multipliers).
@@ -176,6 +281,10 @@ def _step_burst(
     s_2 = np.empty(edge_i.shape[0])
     b_1 = np.empty((hinge_index.shape[0], 3))
     b_2 = np.empty((hinge_index.shape[0], 3))
+    n_1 = np.empty(num)
+    n_2 = np.empty(num)
+    t_1 = np.empty((num, 3))
+    t_2 = np.empty((num, 3))
     _finish_and_predict(x, v, x0, gravity_h, decay, h, False, True)
     for sub in range(substeps):
         fraction = (sub + 1) / substeps
@@ -190,10 +299,14 @@ def _step_burst(
                 x[LANES * i + d] = positions[i, d]
         lam_s[:] = 0.0
         lam_b[:, :] = 0.0
+        lam_n[:] = 0.0
+        lam_t[:, :] = 0.0
         # Before the first sweep, iterate k - 1 is the start itself (Wang's q^(-1) = q^(0)).
         x_1[:] = x
         s_1[:] = lam_s
         b_1[:, :] = lam_b
+        n_1[:] = lam_n
+        t_1[:, :] = lam_t
         omega = 1.0
         for it in range(iterations):
             x_2[:] = x_1
@@ -202,6 +315,10 @@ def _step_burst(
             s_1[:] = lam_s
             b_2[:, :] = b_1
             b_1[:, :] = lam_b
+            n_2[:] = n_1
+            n_1[:] = lam_n
+            t_2[:, :] = t_1
+            t_1[:, :] = lam_t
             _sweep_bending(x, hinge_index, hinge_weights, bending_tilde, inverse_mass, lam_b)
             _sweep_stretch(x, edge_i, edge_j, rest, stretch_tilde, inverse_mass, lam_s)
             if gamma != 1.0:
@@ -216,22 +333,53 @@ def _step_burst(
                 x[:] = omega * (x - x_2) + x_2
                 lam_s[:] = omega * (lam_s - s_2) + s_2
                 lam_b[:, :] = omega * (lam_b - b_2) + b_2
-        _solve_tethers(x, tether_particle, tether_anchor, tether_length)
-        if capsules_start.shape[0] > 0:
-            _collide_capsules(
-                x,
-                x0,
-                mass,
-                inverse_mass,
-                caps_now,
-                caps_before,
-                thickness,
-                friction,
-                impulses,
-                candidates,
-                num_candidates,
+                if contact == 2:
+                    # The contact multipliers too, kept admissible (lambda_n >= 0, friction
+                    # within its cone); the contact pass below then corrects from them.
+                    for i in range(num):
+                        lam_n[i] = max(omega * (lam_n[i] - n_2[i]) + n_2[i], 0.0)
+                        for d in range(3):
+                            lam_t[i, d] = omega * (lam_t[i, d] - t_2[i, d]) + t_2[i, d]
+                        size = np.sqrt(lam_t[i, 0] ** 2 + lam_t[i, 1] ** 2 + lam_t[i, 2] ** 2)
+                        if size > friction * lam_n[i]:
+                            lam_t[i, :] *= friction * lam_n[i] / size
+            # The tethers and the ball (`CONTACTS`: 0 last, 1 every, 2 multiplier).
+            if contact == 0 and it + 1 < iterations:
+                continue
+            _solve_tethers(x, tether_particle, tether_anchor, tether_length)
+            if contact == 2:
+                _contact_multipliers(
+                    x,
+                    x0,
+                    mass,
+                    caps_now,
+                    caps_before,
+                    thickness,
+                    friction,
+                    candidates,
+                    num_candidates,
+                    lam_n,
+                    lam_t,
+                )
+            else:
+                _collide_capsules(
+                    x,
+                    x0,
+                    mass,
+                    inverse_mass,
+                    caps_now,
+                    caps_before,
+                    thickness,
+                    friction,
+                    impulses,
+                    candidates,
+                    num_candidates,
+                )
+        if contact == 2:
+            _add_contact_impulses(
+                x, caps_now, thickness, candidates, num_candidates, lam_n, lam_t, impulses
             )
-            caps_before[:, :] = caps_now
+        caps_before[:, :] = caps_now
         _finish_and_predict(x, v, x0, gravity_h, decay, h, True, sub + 1 < substeps)
     for i in range(num):
         for d in range(3):
@@ -289,6 +437,7 @@ class BurstStepper:
             float(s.rho),
             int(s.delay),
             float(s.gamma),
+            CONTACTS.index(s.contact),
         )
         self._previous = capsule
         if not (np.isfinite(self.positions).all() and np.isfinite(self.velocities).all()):

@@ -151,6 +151,16 @@ def test_halving_the_tolerances_changes_f_max_by_less_than_a_tenth_of_a_percent(
 
 
 @pytest.mark.slow
+def test_reference_f_max_is_alike_at_two_resolutions_of_one_specimen():
+    """The knit's specimen of the same size (clamp radius 5.25 cm, the 3 cm probe's) meshed
+    at 1.5 and 1 cm edges: the reference F_max within 10%."""
+    coarse, coarse_model = burst_reference.reference_burst(KNIT, 0.015, RADIUS, LIMIT)
+    fine, fine_model = burst_reference.reference_burst(KNIT, 0.01, RADIUS, LIMIT)
+    assert coarse_model.specimen.clamp_radius == fine_model.specimen.clamp_radius
+    assert fine.f_max == pytest.approx(coarse.f_max, rel=0.1)
+
+
+@pytest.mark.slow
 def test_xpbd_approaches_the_reference_with_many_substeps():
     """The trials' solver at 1280 substeps (one sweep each) is within 10% of the reference;
     at 40 it is not (it reads about 0.6 of it)."""
@@ -161,14 +171,40 @@ def test_xpbd_approaches_the_reference_with_many_substeps():
     assert few.f_max < 0.9 * reference.f_max
 
 
-def test_one_iteration_is_the_trials_burst_test():
+@pytest.mark.parametrize("contact, tolerance", [("last", 1e-9), ("multiplier", 2e-3)])
+def test_one_iteration_is_the_trials_burst_test(contact, tolerance):
+    """With one sweep per substep, the variant stepper is the trials' (its own sweeps, and
+    the ball by the trials' projection, to rounding; as a constraint with multipliers, the
+    same correction, its impulse read from the multipliers along the particle's final
+    normal rather than summed along the normal of the correction)."""
     params = dataclasses.replace(KNIT, substeps=20)
     expected, _ = probe.burst_test(params, SPACING, RADIUS, LIMIT)
-    dut, sites = burst_solvers.burst_test_variant(
-        params, SPACING, RADIUS, LIMIT, burst_solvers.Solver()
+    solver = burst_solvers.Solver(contact=contact)
+    dut, sites = burst_solvers.burst_test_variant(params, SPACING, RADIUS, LIMIT, solver)
+    assert dut == pytest.approx(expected.f_max, rel=tolerance)
+    assert sites == pytest.approx([curve.f_max for curve in expected.curves], rel=tolerance)
+
+
+@pytest.mark.slow
+def test_iterations_with_the_contact_in_the_sweep_reach_the_reference():
+    """40 substeps of 8 sweeps with the ball as a constraint of the sweep come within 2%
+    of the reference; with the ball projected after the last sweep (the trials' order)
+    they stay about 16% below it, however many sweeps."""
+    reference, _ = burst_reference.reference_burst(KNIT, SPACING, RADIUS, LIMIT)
+    params = dataclasses.replace(KNIT, substeps=40)
+    inside, _ = burst_solvers.burst_test_variant(
+        params, SPACING, RADIUS, LIMIT, burst_solvers.Solver(iterations=8, contact="multiplier")
     )
-    assert dut == pytest.approx(expected.f_max, rel=1e-9)
-    assert sites == pytest.approx([curve.f_max for curve in expected.curves], rel=1e-9)
+    after, _ = burst_solvers.burst_test_variant(
+        params, SPACING, RADIUS, LIMIT, burst_solvers.Solver(iterations=8)
+    )
+    assert inside == pytest.approx(reference.f_max, rel=0.02)
+    assert after < 0.9 * reference.f_max
+
+
+def test_solver_rejects_an_unknown_contact():
+    with pytest.raises(ValueError, match="contact"):
+        burst_solvers.Solver(contact="inside")
 
 
 def test_substeps_within_needs_every_larger_count():
