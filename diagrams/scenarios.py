@@ -334,9 +334,10 @@ class ZeroOr:
         return None if value == 0 and not isinstance(value, bool) else self.rule.problem(value)
 
 
-# A cloth step costs `substeps` constraint sweeps: 200 (5 times the tasks' 40) makes a
-# T-shirt trial last tens of minutes on one core.
-MAX_SUBSTEPS = 200
+# A cloth step costs `substeps` constraint sweeps. 2560 is the largest count of the
+# convergence study (results/force_convergence/burst_reference.md); a T-shirt trial there
+# lasts hours on one core (160 substeps: about real time).
+MAX_SUBSTEPS = 2560
 # Generated garments, edges per metre: at 10 the tube is 8 edges around (its generator's
 # floor); at 200 (5 mm edges, the cloth's `thickness`) a T-shirt has 16 times the vertices
 # of its default 50.
