@@ -251,16 +251,16 @@ def test_bad_burst_arguments_are_rejected():
         burst_test(ClothParams(), 0.03, 0.03, 0.0)
 
 
-@pytest.mark.xfail(
-    reason="the burst F_max of one fabric still depends on the mesh at 40 substeps: the "
-    "knit specimen tears by strain at 1.557 N meshed at 2 cm and 1.344 N at 1 cm (-14%)",
-    strict=False,
-)
 def test_same_fabric_gives_the_same_f_max_at_two_resolutions():
-    params = ClothParams(self_collision=False)
+    # At the converged setting (320 substeps, results/force_convergence/burst_reference.md)
+    # and on the same specimen: both clamp radii are 1.75 probe radii, above the 3-edge
+    # floor. Measured 3.813 and 3.855 N (the converged reference: 3.756 and 3.861 N); at
+    # 40 substeps the solver reads 2.304 and 1.344 N.
+    params = ClothParams(self_collision=False, substeps=320)
     limit = params.material.limit_strain
-    coarse, _ = burst_test(params, 0.02, 0.03, limit)
-    fine, _ = burst_test(params, 0.01, 0.03, limit)
+    coarse, coarse_specimen = burst_test(params, 0.015, 0.03, limit)
+    fine, fine_specimen = burst_test(params, 0.01, 0.03, limit)
+    assert fine_specimen.clamp_radius == pytest.approx(coarse_specimen.clamp_radius)
     assert fine.f_max == pytest.approx(coarse.f_max, rel=0.1)
 
 
