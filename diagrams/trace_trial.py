@@ -34,7 +34,7 @@ if __package__ in (None, ""):
 from diagrams.batch import TrialSpec, spec_scenario  # noqa: E402
 from diagrams.dressing import make_garment  # noqa: E402
 from diagrams.trial import run_trial  # noqa: E402
-from models.garments.generators import GENERATORS  # noqa: E402
+from models.garments.generators import GENERATORS, TSHIRT_BODY_HALF_WIDTH  # noqa: E402
 from systems.loop_crossing import loop_plane_coordinates  # noqa: E402
 
 # Outcome fields a rerun must reproduce exactly.
@@ -68,11 +68,6 @@ COLUMNS = (
     "max_edge_strain",  # [-] largest strain of an edge that can tear
     "max_jaw_strain",  # [-] largest strain of an edge at a pin (not a tear)
 )
-
-
-# [m] the generated T-shirt's body half width (`make_tshirt`'s `half_width`): the sleeves lie
-# beyond it.
-TSHIRT_BODY_HALF_WIDTH = 0.23
 
 
 class TraceError(ValueError):

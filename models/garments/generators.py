@@ -450,6 +450,11 @@ def _make_top(
     return builder, torso, seams, ends
 
 
+# [m] the T-shirt body's x half axis; its sleeves lie beyond it (diagrams/trace_trial.py's
+# back region).
+TSHIRT_BODY_HALF_WIDTH = 0.23
+
+
 def make_tshirt(resolution: float = 50.0) -> Garment:
     """A T-shirt (size M): closed body, crew collar, two short sleeves. Canonical frame.
 
@@ -461,7 +466,7 @@ def make_tshirt(resolution: float = 50.0) -> Garment:
     right_sleeve_opening).
     """
     shape = _TorsoShape(
-        half_width=0.23,
+        half_width=TSHIRT_BODY_HALF_WIDTH,
         half_depth=0.11,
         length=0.72,
         armhole_depth=0.21,
