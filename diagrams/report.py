@@ -515,16 +515,30 @@ def plot_sweep(cells: Sequence[dict], path: Path) -> None:
     plt.close(figure)
 
 
-def replication_markdown(first: Sequence[dict], second: Sequence[dict]) -> str:
+def trial_identity(record: dict) -> str:
+    """The record's key without its scenario override: the same task, controller, trial
+    seed, policy seed and friction point, whatever `--scenario_text` the batch ran with."""
+    return record["key"].split("/override=")[0]
+
+
+def _matcher(across_settings: bool):
+    return trial_identity if across_settings else (lambda record: record["key"])
+
+
+def replication_markdown(
+    first: Sequence[dict], second: Sequence[dict], *, across_settings: bool = False
+) -> str:
     """A table of how the trials of `second` that `first` also holds (same keys: same
-    task, controller, trial seed, policy seed and setting) reproduce it, per cell: the
-    successes of each, the trials whose success flips, whose outcome label changes, and
-    whose largest sensed force is bit-identical. Two runs of the same code on two
-    platforms differ only by floating-point rounding."""
-    by_key = {record["key"]: record for record in first}
+    task, controller, trial seed, policy seed and setting; with `across_settings`, any
+    scenario override) reproduce it, per cell: the successes of each, the trials whose
+    success flips, whose outcome label changes, and whose largest sensed force is
+    bit-identical. Two runs of the same code on two platforms differ only by
+    floating-point rounding; two settings differ by the setting too."""
+    identity = _matcher(across_settings)
+    by_key = {identity(record): record for record in first}
     cells: dict[tuple[str, str], Counter] = {}
     for record in second:
-        other = by_key.get(record["key"])
+        other = by_key.get(identity(record))
         if other is None:
             continue
         cell = cells.setdefault((record["task"], record["controller"]), Counter())
@@ -567,6 +581,66 @@ def replication_markdown(first: Sequence[dict], second: Sequence[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def paired_contrasts(records: Sequence[dict], baseline: str, *, task: str) -> dict | None:
+    """The proposed controller against `baseline` on `task`, over the trials both ran
+    (the same trial seed and policy seed): successes of each, the discordant pairs
+    (`proposed_only`, `baseline_only`) and McNemar's exact two-sided p (the binomial test
+    of the discordant pairs at 1/2; 1 where there are none). None if no trial is shared."""
+
+    def outcomes(controller: str) -> dict:
+        return {
+            (record["trial_index"], record["seed"], record["policy_seed"]): bool(record["success"])
+            for record in records
+            if record["task"] == task and record["controller"] == controller
+        }
+
+    proposed, other = outcomes("haptic"), outcomes(baseline)
+    shared = sorted(proposed.keys() & other.keys())
+    if not shared:
+        return None
+    proposed_only = sum(proposed[k] and not other[k] for k in shared)
+    baseline_only = sum(other[k] and not proposed[k] for k in shared)
+    discordant = proposed_only + baseline_only
+    return {
+        "trials": len(shared),
+        "proposed": sum(proposed[k] for k in shared),
+        "baseline": sum(other[k] for k in shared),
+        "proposed_only": proposed_only,
+        "baseline_only": baseline_only,
+        "p_value": binomtest(proposed_only, discordant).pvalue if discordant else 1.0,
+    }
+
+
+def contrasts_markdown(batches: dict[str, Sequence[dict]]) -> str:
+    """Per task and baseline, the paired contrast Proposed - baseline
+    (`paired_contrasts`) in each named batch, side by side."""
+    lines = _header(
+        [
+            "Task",
+            "Contrast",
+            *(f"{name}: successes P / B (P only, B only), McNemar p" for name in batches),
+        ]
+    )
+    tasks = [
+        task for task in TASK_NAMES if any(r["task"] == task for b in batches.values() for r in b)
+    ]
+    for task in tasks:
+        for baseline in ("linear", "penalty"):
+            cells = []
+            for records in batches.values():
+                contrast = paired_contrasts(records, baseline, task=task)
+                cells.append(
+                    "-"
+                    if contrast is None
+                    else f"{contrast['proposed']} / {contrast['baseline']} of {contrast['trials']} "
+                    f"({contrast['proposed_only']}, {contrast['baseline_only']}), "
+                    f"p = {contrast['p_value']:.3g}"
+                )
+            name = f"Proposed - {_controller_name(baseline)}"
+            lines.append(f"| {_task_name(task)} | {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _read_records(directory: str) -> list[dict]:
     with (Path(directory) / "trials.jsonl").open() as lines:
         return [json.loads(line) for line in lines]
@@ -580,5 +654,24 @@ if __name__ == "__main__":
     )
     parser.add_argument("first", help="output directory of the first batch")
     parser.add_argument("second", help="output directory of the second batch")
+    parser.add_argument(
+        "--across-settings",
+        action="store_true",
+        help="pair trials whatever scenario override each batch ran with (two settings of "
+        "the same trials), and add the paired contrasts of both batches",
+    )
     arguments = parser.parse_args()
-    print(replication_markdown(_read_records(arguments.first), _read_records(arguments.second)))
+    first, second = _read_records(arguments.first), _read_records(arguments.second)
+    print(replication_markdown(first, second, across_settings=arguments.across_settings))
+    if arguments.across_settings:
+        shared = {trial_identity(record) for record in first} & {
+            trial_identity(record) for record in second
+        }
+        print(
+            contrasts_markdown(
+                {
+                    name: [record for record in records if trial_identity(record) in shared]
+                    for name, records in ((arguments.first, first), (arguments.second, second))
+                }
+            )
+        )

@@ -11,6 +11,8 @@ from diagrams.report import (
     PAPER_TABLE1,
     SUMMARY_FILE,
     TABLE_FILE,
+    contrasts_markdown,
+    paired_contrasts,
     replication_markdown,
     summarize_cell,
     wilson_interval,
@@ -161,3 +163,41 @@ def test_a_replication_counts_flips_label_changes_and_identical_trials():
     assert (trials, flips, labels, identical) == (3, 1, 1, 2)
     assert abs(successes - successes_again) == 1
     assert [int(value) for value in rows[("all", "all")]][3:] == [1, 1, 11]
+
+
+def test_across_settings_pairs_the_same_trials_run_with_an_override():
+    first = fake_records(["tube"], ["haptic"], trials=3)
+    second = [{**record, "key": record["key"] + "/override=0badf00d"} for record in first]
+    assert "| all | all | 0 |" in replication_markdown(first, second)
+    table = replication_markdown(first, second, across_settings=True)
+    assert "| all | all | 3 | " in table
+
+
+def _outcome(task, controller, index, success):
+    return {
+        "task": task,
+        "controller": controller,
+        "trial_index": index,
+        "seed": 1000 + index,
+        "policy_seed": 0,
+        "success": success,
+    }
+
+
+def test_paired_contrasts_count_discordant_pairs_and_mcnemar_p():
+    # Trials 0-4: only the proposed controller succeeds; 5-6: both; 7: only Baseline 1;
+    # trial 8 ran only with the proposed controller, so it is not paired.
+    proposed = [_outcome("jacket", "haptic", k, k <= 6) for k in range(9)]
+    linear = [_outcome("jacket", "linear", k, k in (5, 6, 7)) for k in range(8)]
+    dut = paired_contrasts(proposed + linear, "linear", task="jacket")
+    assert dut["trials"] == 8
+    assert (dut["proposed"], dut["baseline"]) == (7, 3)
+    assert (dut["proposed_only"], dut["baseline_only"]) == (5, 1)
+    # Two-sided exact binomial test of 5 of 6 at 1/2: 2 (1 + 6) / 64.
+    assert dut["p_value"] == pytest.approx(14 / 64)
+    assert paired_contrasts(proposed + linear, "penalty", task="jacket") is None
+    same = [_outcome("tube", c, k, True) for c in ("haptic", "linear") for k in range(3)]
+    assert paired_contrasts(same, "linear", task="tube")["p_value"] == 1.0
+    table = contrasts_markdown({"a": proposed + linear, "b": same})
+    assert "| Jacket | Proposed - Baseline 1 | 7 / 3 of 8 (5, 1), p = 0.219 | - |" in table
+    assert "| Cloth Tube | Proposed - Baseline 1 | - | 3 / 3 of 3 (0, 0), p = 1 |" in table
