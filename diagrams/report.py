@@ -583,13 +583,18 @@ def replication_markdown(
 
 def paired_contrasts(records: Sequence[dict], baseline: str, *, task: str) -> dict | None:
     """The proposed controller against `baseline` on `task`, over the trials both ran
-    (the same trial seed and policy seed): successes of each, the discordant pairs
-    (`proposed_only`, `baseline_only`) and McNemar's exact two-sided p (the binomial test
-    of the discordant pairs at 1/2; 1 where there are none). None if no trial is shared."""
+    (the same trial seed, so the same initial state; `records` hold one policy seed):
+    successes of each, the discordant pairs (`proposed_only`, `baseline_only`) and
+    McNemar's exact two-sided p (the binomial test of the discordant pairs at 1/2; 1 where
+    there are none). None if no trial is shared. Raises ValueError for records of several
+    policy seeds."""
+    seeds = {r["policy_seed"] for r in records if r["policy_seed"] is not None}
+    if len(seeds) > 1:
+        raise ValueError(f"records of several policy seeds {sorted(seeds)}: pair one at a time")
 
     def outcomes(controller: str) -> dict:
         return {
-            (record["trial_index"], record["seed"], record["policy_seed"]): bool(record["success"])
+            (record["trial_index"], record["seed"]): bool(record["success"])
             for record in records
             if record["task"] == task and record["controller"] == controller
         }

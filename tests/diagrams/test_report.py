@@ -179,7 +179,7 @@ def _outcome(task, controller, index, success):
         "controller": controller,
         "trial_index": index,
         "seed": 1000 + index,
-        "policy_seed": 0,
+        "policy_seed": None if controller == "linear" else 0,
         "success": success,
     }
 
@@ -198,6 +198,8 @@ def test_paired_contrasts_count_discordant_pairs_and_mcnemar_p():
     assert paired_contrasts(proposed + linear, "penalty", task="jacket") is None
     same = [_outcome("tube", c, k, True) for c in ("haptic", "linear") for k in range(3)]
     assert paired_contrasts(same, "linear", task="tube")["p_value"] == 1.0
+    with pytest.raises(ValueError, match="several policy seeds"):
+        paired_contrasts([*proposed, {**proposed[0], "policy_seed": 1}], "linear", task="jacket")
     table = contrasts_markdown({"a": proposed + linear, "b": same})
     assert "| Jacket | Proposed - Baseline 1 | 7 / 3 of 8 (5, 1), p = 0.219 | - |" in table
     assert "| Cloth Tube | Proposed - Baseline 1 | - | 3 / 3 of 3 (0, 0), p = 1 |" in table
