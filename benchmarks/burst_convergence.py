@@ -15,7 +15,7 @@ the given length; the clamp radius follows `probe.burst_specimen`'s rule), and
   and sites; `f_max_reference_frictionless` [N] the same without friction;
 - `f_max_xpbd` [N]: `probe.burst_test` (the trials' XPBD, one constraint sweep per
   substep) at each of `--substeps` and `--sweep`, with `ratio_<n> = f_max_xpbd / f_max_reference`;
-  `xpbd_committed_40` [N] the 40-substep value shipped in results/f_max/<task>.json
+  `xpbd_committed_40` [N] the 40-substep value shipped in results/f_max/<task>_substeps40.json
   (computed by the same code, so it must equal `f_max_xpbd["40"]`; `committed_matches`);
 - `reference_curve`: the reference's force [N] against depth [m] at its lower median site
   (at most about 60 points and the limit), and `normalized_error` per substep count: the
@@ -134,7 +134,7 @@ def measure(
     ratios = {count: value / reference.f_max for count, value in xpbd.items()}
     line["f_max_xpbd"] = {str(count): value for count, value in xpbd.items()}
     line.update({f"ratio_{count}": round(ratio, 4) for count, ratio in ratios.items()})
-    shipped = SHIPPED / f"{task}.json"
+    shipped = SHIPPED / f"{task}_substeps40.json"
     if shipped.is_file() and 40 in xpbd and resolution == "mesh":
         committed = json.loads(shipped.read_text())
         if committed.get("substeps") == 40 and committed.get("probe_radius") == radius:

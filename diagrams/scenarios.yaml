@@ -3,8 +3,11 @@
 # so nested blocks merge their own anchors).
 #
 # Cloth: every task names its garment's fabric (`cloth.fabric`, models/fabrics.py), and
-# all use the same solver settings (`cloth.substeps`, chosen by the convergence rule of
-# benchmarks/force_convergence.py; results and the choice in results/force_convergence/).
+# all use the same solver settings: 320 substeps, the smallest count from which the burst
+# test's F_max stays within 10% of the converged fabric model for every task's garment
+# (issue 10's criterion; results/force_convergence/burst_reference.md). The protocol's
+# 2026-12-15 runs used 40 (docs/PROTOCOL.md; `--scenario_text "{cloth: {substeps: 40}}"`
+# reproduces them), at which F_max reads 0.15-0.62 of the converged value.
 # Tearing: an edge stretched beyond its fabric's limit strain (no task sets
 # `strain_limit`, which would override it). F_max: no task sets `f_max`, so every
 # trial uses its garment's own F_max from the probe test (diagrams/probe.py, cached by
@@ -25,7 +28,7 @@ _base: &base
   seed: 0
   cloth: &cloth
     time_step: 0.01
-    substeps: 40
+    substeps: 320
     friction: 0.2
     self_collision: true
   control: &control

@@ -10,9 +10,7 @@ from diagrams.calibrate import cache_dir, cache_key, garment_f_max, probe_record
 from diagrams.scenarios import ScenarioError, load_scenario, use_garment_description
 from models.garments import make_tube
 
-# A coarse tube (about 200 vertices): a probe test of a few seconds. At its fabric's
-# limit strain (1/6) the probe tears it at no site (it slides off the probe); at a limit
-# strain of 0.05 two of its three sites tear by strain.
+# A coarse tube (about 200 vertices): a probe test of a few seconds.
 COARSE_TUBE = "garment: {resolution: 16}"
 TEARING = "strain_limit: 0.05"
 SMALL_TUBE = COARSE_TUBE + "\n" + TEARING
@@ -141,10 +139,11 @@ def test_f_max_is_the_burst_tests_and_the_hanging_garment_is_reported_beside_it(
     assert record["f_max"] > 0 and record["limit"] in ("strain", "punch_through")
     assert [site["site"] for site in record["sites"]] == ["burst:0", "burst:1", "burst:2"]
     assert record["specimen"]["clamp_radius"] >= 1.75 * record["probe_radius"]
+    burst = sorted(site["f_max"] for site in record["sites"])
+    assert record["f_max"] == burst[(len(burst) - 1) // 2]
+    # The hanging garment's probe is reported beside F_max, whatever it found.
     hanging = record["hanging_garment"]
-    # The coarse tube slides off the probe at its fabric's limit strain: reported only.
-    assert hanging["f_max"] is None and hanging["sites_torn"] == 0
-    assert hanging["no_tear_sites"] == len(hanging["sites"]) > 0
+    assert hanging["sites_torn"] + hanging["no_tear_sites"] == len(hanging["sites"]) > 0
 
 
 def test_a_fabric_the_burst_test_cannot_tear_exits_2_and_needs_an_explicit_f_max(

@@ -116,7 +116,8 @@ def test_the_same_seed_gives_the_same_trial():
 def test_a_user_limb_made_of_capsules_gets_sensors(tmp_path):
     limb = tmp_path / "stick.sdf"
     limb.write_text(USER_LIMB)
-    scenario = load_scenario("tube", scenario_text=f"limb: {{model: {limb}}}")
+    # An explicit F_max: the limb's own sensor radius would otherwise need a probe test.
+    scenario = load_scenario("tube", scenario_text=f"{{limb: {{model: {limb}}}, f_max: 5.0}}")
     _, handles = MakeDressingDiagram(scenario)
     sensors = handles.sensors
     assert len(sensors) >= 5

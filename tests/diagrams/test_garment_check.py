@@ -50,9 +50,12 @@ def far_shorts(tmp_path):
 
 
 def test_problems_are_named_warnings_and_errors(far_shorts):
-    # A limb 100 times faster moves 5 mm per substep: one contact correction of that size
-    # tears the shorts' 2 cm edges (strain 1/4 > 1/6).
-    text = "{timing: {settle: 0.3, interpolation: 0.3}, control: {linear_speed: 20.0}}"
+    # A limb 100 times faster moves 5 mm per substep at 40 substeps: one contact correction
+    # of that size tears the shorts' 2 cm edges (strain 1/4 > 1/6).
+    text = (
+        "{timing: {settle: 0.3, interpolation: 0.3}, control: {linear_speed: 20.0},"
+        " cloth: {substeps: 40}}"
+    )
     dut = check_garment(str(far_shorts), "shorts", scenario_text=text)
     assert not dut.ok
     messages = {finding.level: [] for finding in dut.findings}
