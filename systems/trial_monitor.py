@@ -34,13 +34,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from systems.guide_path import checked_loop
-from systems.loop_crossing import loop_crossing
+from systems.loop_crossing import LoopCoordinates, loop_coordinates, loop_crossing
 from systems.schedule import at_or_after
 
 FAILURES = ("torn", "overforce", "timeout", "unstable", "stalled")
 
 # The monitor's discrete state. `failure` is 1 + an index of FAILURES (0: none); start_*
-# the hand at the start of control, previous_* at the previous update, anchor_* at the
+# the hand at the start of control, previous_* its coordinates relative to the last loop
+# at the previous update (`LoopCoordinates`), anchor_* the hand at the
 # start of the stall window; the failure_* slots describe the failure (element a, b: the
 # edge's vertices, or the sensor and -1); overforce_* the first over-force of the trial,
 # ended by it or not (time < 0: none).
@@ -55,9 +56,11 @@ MonitorState = namedview(
         "start_x",
         "start_y",
         "start_z",
-        "previous_x",
-        "previous_y",
-        "previous_z",
+        "previous_along",
+        "previous_offset_x",
+        "previous_offset_y",
+        "previous_offset_z",
+        "previous_radius",
         "anchored",
         "anchor_x",
         "anchor_y",
@@ -146,12 +149,13 @@ class TrialMonitor(LeafSystem):
     is found among `edges` (E, 2) with `rest_lengths` (E,) [m], when given: the edges of
     the tear measure, `TearEdges.fabric_edges`); an over-force
     when a sensed force magnitude exceeds `force_limit` [-] (1 = F_max), which ends the
-    trial as `overforce` if `overforce_ends_trial`; success when the end effector's step
-    since the previous update crosses the plane fitted to `last_loop` (vertex indices),
-    oriented along the route (from `previous_loop`'s centroid, or the hand's position at
-    the start of control when None, toward the last loop), from the near to the far side
-    within one mean loop radius of its centre (`loop_crossing`); a crossing further out is
-    no success. At the end of control: `stalled` if the end effector stayed within
+    trial as `overforce` if `overforce_ends_trial`; success when the end effector goes,
+    since the previous update, from the near to the far side of the plane fitted to
+    `last_loop` (vertex indices), oriented along the route (from `previous_loop`'s
+    centroid, or the hand's position at the start of control when None, toward the last
+    loop), within one mean loop radius of its centre, each position taken relative to the
+    loop of its own update (`loop_crossing`); a crossing further out is no success. At
+    the end of control: `stalled` if the end effector stayed within
     `stall_distance` [m] of its position `stall_window` [s] (at most the whole control
     phase) before the end, else `timeout`. A torn or over-force step is not a success;
     `torn` is reported before `overforce` when both happen in one step. `monitor` stops a
@@ -350,10 +354,10 @@ class TrialMonitor(LeafSystem):
             return
         sensors = self._sensor_positions_port.Eval(context).reshape(-1, 3)
         hand = sensors[0]
-        if not state.started:
+        first = not state.started
+        if first:
             state.started = 1
             state.start_x, state.start_y, state.start_z = hand
-            state.previous_x, state.previous_y, state.previous_z = hand
         raw = np.linalg.norm(self._haptic_forces_port.Eval(context).reshape(-1, 3), axis=1)
         sensed = np.linalg.norm(self._sensed_forces_port.Eval(context).reshape(-1, 3), axis=1)
         loudest = int(np.argmax(sensed))
@@ -377,9 +381,21 @@ class TrialMonitor(LeafSystem):
             if self._previous_loop is None
             else vertices[self._previous_loop].mean(axis=0)
         )
-        previous = np.array([state.previous_x, state.previous_y, state.previous_z])
-        crossing = loop_crossing(previous, hand, loop_points, loop_points.mean(axis=0) - before)
-        state.previous_x, state.previous_y, state.previous_z = hand
+        now = loop_coordinates(hand, loop_points, loop_points.mean(axis=0) - before)
+        previous = (
+            now
+            if first
+            else LoopCoordinates(
+                state.previous_along,
+                np.array(
+                    [state.previous_offset_x, state.previous_offset_y, state.previous_offset_z]
+                ),
+                state.previous_radius,
+            )
+        )
+        crossing = loop_crossing(previous, now)
+        state.previous_along, state.previous_radius = now.along, now.radius
+        state.previous_offset_x, state.previous_offset_y, state.previous_offset_z = now.offset
         if strain > self._strain_limit:
             self._fail(state, "torn", time, elapsed)
             state.failure_value = strain

@@ -108,6 +108,21 @@ def test_crossing_just_inside_the_rim_succeeds():
     assert outcome.decided and outcome.success
 
 
+def test_a_cuff_slipping_back_over_the_hand_as_it_passes_is_a_success():
+    """The hand 0.2 mm before the cuff steps 3 mm forward while the cuff slips back 1.1 mm:
+    its earlier position lies beyond the cuff's later plane, and it is still a pass."""
+    trial = Trial()
+    trial.set(hand=[0.0, 0.0, -0.0002])
+    trial.run(CONTROL_START + 0.2)
+    cuff = np.arange(LOOP_SIZE, 2 * LOOP_SIZE)
+    slipped = trial.vertices.copy()
+    slipped[cuff, 2] -= 0.0011
+    trial.set(hand=[0.0, 0.0, 0.0028], vertices=slipped)
+    outcome, _ = trial.run(CONTROL_START + 0.215)
+    assert outcome.decided and outcome.success
+    assert outcome.time_to_completion == pytest.approx(0.2, abs=0.011)
+
+
 def test_starting_beyond_the_loop_is_no_success():
     trial = Trial()
     trial.set(hand=[0.0, 0.0, 0.05])
