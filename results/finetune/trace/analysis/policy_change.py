@@ -9,7 +9,8 @@ actions at the bound, the unclipped network output's norm, the KL divergence the
 shift alone makes under the start's std, and the force the leading sensor felt. Then, on
 the observation grid [target - x, f / F_max] in the canonical frame (target along +x, the
 force at 90-180 degrees from it), the velocity against the force for both policies and
-the opposing force at which each stops advancing; writes policy_push_vs_force.png.
+the opposing force at which each stops advancing; writes policy_push_vs_force.png. Also
+the speed part of the start's exploration noise before and after the env's clip.
 """
 
 import sys
@@ -83,6 +84,15 @@ def main(rollouts: str) -> None:
         f"share > 0.5 {np.mean(force > 0.5):.4f}"
     )
     print(f"  target offset [funnel m]: median {np.median(offset):.3f}")
+    # The start's exploration noise along the action (its speed part), before and after
+    # the env's clip (each component to the bound, then the norm).
+    noisy = a + np.random.default_rng(0).normal(size=a.shape) * std_start
+    boxed = np.clip(noisy, -1.0, 1.0)
+    clipped = boxed / np.maximum(np.linalg.norm(boxed, axis=1, keepdims=True), 1.0)
+    along = a / np.maximum(speed[:, None], 1e-12)
+    before = np.abs(np.sum((noisy - a) * along, axis=1)).mean()
+    after = np.abs(np.sum((clipped - a) * along, axis=1)).mean()
+    print(f"  speed part of the start's noise, mean |.|: {before:.4f}, after the clip {after:.4f}")
 
     forces = np.linspace(0.0, 1.0, 1001)
     for offset in (0.125, 0.25, 0.35, 0.6):
