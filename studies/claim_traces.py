@@ -19,7 +19,7 @@ Each trial is rerun from its record twice: with the tracer of `diagrams/evaluati
 Meshcat recording a replay (`replay.html`), of which headless Chromium takes `moment.png`
 at the record's last simulated time (the failure, or the pass). Everything goes to
 `OUT/<claim>/<task>_<controller>_trial<k>/`, and `OUT/<claim>/README.md` lists the trials
-with their outcome and reproduction.
+with their outcome and reproduction. A trial already traced in `OUT` is not rerun.
 """
 
 from __future__ import annotations
@@ -125,9 +125,34 @@ def _picture(replay: Path, picture: Path, moment: float, camera: str | None) -> 
     return None
 
 
+def _traced_before(record: dict, out: Path, *, picture: bool) -> dict | None:
+    """The README entry of an earlier trace of `record` in `out`, if it is complete (its
+    trace, and its picture where one is wanted); None when `record` must be traced."""
+    try:
+        summary = json.loads((out / "trace.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if summary.get("record", {}).get("key") != record["key"]:
+        return None
+    has_picture = (out / "moment.png").is_file()
+    if picture and not has_picture:
+        return None
+    return {
+        "key": record["key"],
+        "outcome": "success" if record["success"] else record["failure"],
+        "sim_seconds": record["sim_seconds"],
+        "reproduced": summary["reproduced"],
+        "picture": "moment.png" if has_picture else None,
+    }
+
+
 def trace_trial(record: dict, out: Path, *, picture: bool, camera: str | None) -> dict:
     """Trace `record` into `out` and, with `picture`, record its replay and take the
-    picture of its last moment; a summary for the claim's README."""
+    picture of its last moment; a summary for the claim's README. A complete earlier trace
+    of the same record in `out` is reused, so that an interrupted run resumes."""
+    earlier = _traced_before(record, out, picture=picture)
+    if earlier is not None:
+        return earlier
     from pydrake.geometry import StartMeshcat
 
     from diagrams.evaluation.spec import spec_scenario

@@ -1,6 +1,8 @@
 """Which trials the claim traces pick: those whose result goes against the paper."""
 
-from studies.claim_traces import against_the_paper
+import json
+
+from studies.claim_traces import _traced_before, against_the_paper
 
 
 def _record(task, controller, index, failure=None, friction=0.2):
@@ -54,3 +56,13 @@ def test_the_never_tears_claim_picks_baseline_2_tears_from_both_runs():
         "tshirt/penalty": [0],
         "tube/penalty": [5],
     }
+
+
+def test_a_complete_earlier_trace_is_reused_and_a_stale_one_is_not(tmp_path):
+    record = {**_record("jacket", "haptic", 1, "timeout"), "key": "k1", "sim_seconds": 14.0}
+    (tmp_path / "trace.json").write_text(json.dumps({"record": record, "reproduced": True}))
+    assert _traced_before(record, tmp_path, picture=False)["reproduced"] is True
+    assert _traced_before(record, tmp_path, picture=True) is None
+    (tmp_path / "moment.png").write_bytes(b"png")
+    assert _traced_before(record, tmp_path, picture=True)["picture"] == "moment.png"
+    assert _traced_before({**record, "key": "k2"}, tmp_path, picture=False) is None
