@@ -17,14 +17,16 @@ direction, lowest trial indices first:
 Each trial is rerun from its record twice: with the tracer of `diagrams/evaluation/trace.py`
 (`trace.csv`, `trace.png`, `trace.json`; the rerun must reproduce the record), and with
 Meshcat recording a replay (`replay.html`), of which headless Chromium takes `moment.png`
-at the record's last simulated time (the failure, or the pass). Everything goes to
+at the record's last simulated time (the failure, or the pass), seen from beside the hand
+unless `--camera` says otherwise. Everything goes to
 `OUT/<claim>/<task>_<controller>_trial<k>/`, and `OUT/<claim>/README.md` lists the trials
-with their outcome and reproduction. A trial already traced in `OUT` is not rerun.
+with their outcome and reproduction. What is already done in `OUT` is not redone.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import shutil
 import subprocess
@@ -46,6 +48,10 @@ from diagrams.evaluation.spec import BatchError
 # The last moment of a trial is shown this long [s] before its recorded end, so that the
 # replay's final frame (the limb where the trial stopped) is on screen.
 PICTURE_LEAD = 0.02
+# Where the picture's camera stands from the hand [m, world, z up]: in front of the garments
+# and to the side of the limb's way in, so that the hand, the limb behind it and the opening
+# around it are all in view.
+CAMERA_OFFSET = (0.7, -0.7, 0.25)
 
 
 def _matching(records: Iterable[dict], task: str, controller: str, against) -> list[dict]:
@@ -103,19 +109,19 @@ def against_the_paper(
     return cells
 
 
-def _picture(replay: Path, picture: Path, moment: float, camera: str | None) -> str | None:
-    """`picture` of `replay` paused at `moment` [s]; None, or why there is none."""
+def _picture(replay: Path, picture: Path, fragment: str) -> str | None:
+    """`picture` of `replay` opened at `fragment` (`t=...&camera=...`); None, or why there
+    is none."""
     chromium = shutil.which("chromium")
     if chromium is None:
         return "no chromium on PATH (apt-get install -y chromium)"
-    fragment = f"#t={max(moment - PICTURE_LEAD, 0.0):.3f}" + (f"&{camera}" if camera else "")
     with tempfile.TemporaryDirectory() as profile:
         completed = subprocess.run(
             [
                 chromium, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
                 f"--user-data-dir={profile}", "--window-size=1000,750",
                 "--virtual-time-budget=20000", f"--screenshot={picture}",
-                f"file://{replay.resolve()}{fragment}",
+                f"file://{replay.resolve()}#{fragment}",
             ],
             capture_output=True,
             timeout=300,
@@ -125,42 +131,44 @@ def _picture(replay: Path, picture: Path, moment: float, camera: str | None) -> 
     return None
 
 
-def _traced_before(record: dict, out: Path, *, picture: bool) -> dict | None:
-    """The README entry of an earlier trace of `record` in `out`, if it is complete (its
-    trace, and its picture where one is wanted); None when `record` must be traced."""
+def picture_fragment(record: dict, rows: Sequence[dict], camera: str | None) -> str:
+    """The replay fragment of the picture: the record's last simulated time, less
+    `PICTURE_LEAD`, and `camera`, or else a camera `CAMERA_OFFSET` from the hand there,
+    looking at it."""
+    fragment = f"t={max(record['sim_seconds'] - PICTURE_LEAD, 0.0):.3f}"
+    if camera:
+        return f"{fragment}&{camera}"
+    last = rows[-1]
+    hand = [float(last[f"hand_{axis}"]) for axis in "xyz"]
+    eye = [h + o for h, o in zip(hand, CAMERA_OFFSET, strict=True)]
+    return (
+        f"{fragment}&camera={','.join(f'{v:.3f}' for v in eye)}"
+        f"&target={','.join(f'{v:.3f}' for v in hand)}"
+    )
+
+
+def _earlier_trace(record: dict, out: Path) -> dict | None:
+    """The summary of an earlier trace of `record` in `out`; None when there is none."""
     try:
         summary = json.loads((out / "trace.json").read_text())
     except (OSError, ValueError):
         return None
-    if summary.get("record", {}).get("key") != record["key"]:
-        return None
-    has_picture = (out / "moment.png").is_file()
-    if picture and not has_picture:
-        return None
-    return {
-        "key": record["key"],
-        "outcome": "success" if record["success"] else record["failure"],
-        "sim_seconds": record["sim_seconds"],
-        "reproduced": summary["reproduced"],
-        "picture": "moment.png" if has_picture else None,
-    }
+    return summary if summary.get("record", {}).get("key") == record["key"] else None
 
 
 def trace_trial(record: dict, out: Path, *, picture: bool, camera: str | None) -> dict:
     """Trace `record` into `out` and, with `picture`, record its replay and take the
-    picture of its last moment; a summary for the claim's README. A complete earlier trace
-    of the same record in `out` is reused, so that an interrupted run resumes."""
-    earlier = _traced_before(record, out, picture=picture)
-    if earlier is not None:
-        return earlier
-    from pydrake.geometry import StartMeshcat
+    picture of its last moment; a summary for the claim's README. Each step already done
+    in `out` for the same record (the trace, the replay, the picture at the same fragment)
+    is reused, so that an interrupted run resumes and a new camera needs no rerun."""
+    from diagrams.evaluation.trace import write_trace
 
-    from diagrams.evaluation.spec import spec_scenario
-    from diagrams.evaluation.trace import record_spec, trace, write_trace
-    from diagrams.trial import run_trial
+    summary = _earlier_trace(record, out)
+    if summary is None:
+        from diagrams.evaluation.trace import trace
 
-    result, rows, crossings = trace(record)
-    summary = write_trace(out, record, result, rows, crossings)
+        result, rows, crossings = trace(record)
+        summary = write_trace(out, record, result, rows, crossings)
     entry = {
         "key": record["key"],
         "outcome": "success" if record["success"] else record["failure"],
@@ -168,13 +176,26 @@ def trace_trial(record: dict, out: Path, *, picture: bool, camera: str | None) -
         "reproduced": summary["reproduced"],
         "picture": None,
     }
-    if picture:
-        meshcat = StartMeshcat()
-        replay = out / "replay.html"
-        run_trial(spec_scenario(record_spec(record)), meshcat=meshcat, record_path=replay)
-        problem = _picture(replay, out / "moment.png", record["sim_seconds"], camera)
-        entry["picture"] = problem or "moment.png"
-    return entry
+    if not picture:
+        return entry
+    with (out / "trace.csv").open(newline="") as file:
+        fragment = picture_fragment(record, list(csv.DictReader(file)), camera)
+    taken = out / "moment.txt"
+    if (out / "moment.png").is_file() and taken.is_file() and taken.read_text() == fragment:
+        return {**entry, "picture": "moment.png"}
+    replay = out / "replay.html"
+    if not replay.is_file():
+        from pydrake.geometry import StartMeshcat
+
+        from diagrams.evaluation.spec import spec_scenario
+        from diagrams.evaluation.trace import record_spec
+        from diagrams.trial import run_trial
+
+        run_trial(spec_scenario(record_spec(record)), meshcat=StartMeshcat(), record_path=replay)
+    problem = _picture(replay, out / "moment.png", fragment)
+    if problem is None:
+        taken.write_text(fragment)
+    return {**entry, "picture": problem or "moment.png"}
 
 
 def _readme(claim: dict, entries: dict[str, list[dict]]) -> str:

@@ -2,7 +2,7 @@
 
 import json
 
-from studies.claim_traces import _traced_before, against_the_paper
+from studies.claim_traces import _earlier_trace, against_the_paper, picture_fragment, trace_trial
 
 
 def _record(task, controller, index, failure=None, friction=0.2):
@@ -58,11 +58,29 @@ def test_the_never_tears_claim_picks_baseline_2_tears_from_both_runs():
     }
 
 
-def test_a_complete_earlier_trace_is_reused_and_a_stale_one_is_not(tmp_path):
+def test_the_picture_looks_at_the_hand_at_the_last_moment_unless_told_otherwise():
+    record = {"sim_seconds": 11.74}
+    rows = [
+        {"hand_x": "9", "hand_y": "9", "hand_z": "9"},
+        {"hand_x": "-0.2", "hand_y": "0.2", "hand_z": "-0.8"},
+    ]
+    fragment = picture_fragment(record, rows, None)
+    assert fragment.startswith("t=11.720&camera=")
+    assert fragment.endswith("&target=-0.200,0.200,-0.800")
+    assert picture_fragment(record, rows, "camera=1,1,1&target=0,0,0") == (
+        "t=11.720&camera=1,1,1&target=0,0,0"
+    )
+
+
+def test_a_trial_traced_and_pictured_before_is_not_rerun(tmp_path):
     record = {**_record("jacket", "haptic", 1, "timeout"), "key": "k1", "sim_seconds": 14.0}
     (tmp_path / "trace.json").write_text(json.dumps({"record": record, "reproduced": True}))
-    assert _traced_before(record, tmp_path, picture=False)["reproduced"] is True
-    assert _traced_before(record, tmp_path, picture=True) is None
+    (tmp_path / "trace.csv").write_text("time,hand_x,hand_y,hand_z\n14.0,0.1,0.2,0.3\n")
     (tmp_path / "moment.png").write_bytes(b"png")
-    assert _traced_before(record, tmp_path, picture=True)["picture"] == "moment.png"
-    assert _traced_before({**record, "key": "k2"}, tmp_path, picture=False) is None
+    rows = [{"hand_x": "0.1", "hand_y": "0.2", "hand_z": "0.3"}]
+    (tmp_path / "moment.txt").write_text(picture_fragment(record, rows, None))
+    entry = trace_trial(record, tmp_path, picture=True, camera=None)
+    assert entry["reproduced"] is True
+    assert entry["picture"] == "moment.png"
+    assert entry["outcome"] == "timeout"
+    assert _earlier_trace({**record, "key": "k2"}, tmp_path) is None
