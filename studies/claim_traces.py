@@ -35,6 +35,8 @@ import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from diagrams.evaluation.claims import (
     DAMAGE_FAILURES,
     HIGH_FRICTION,
@@ -52,6 +54,10 @@ PICTURE_LEAD = 0.02
 # and to the side of the limb's way in, so that the hand, the limb behind it and the opening
 # around it are all in view.
 CAMERA_OFFSET = (0.7, -0.7, 0.25)
+# The window [s] at the end of a trial over which `final_motion` says what the hand did,
+# and the shortest step [m] whose direction counts (shorter ones are the IK's round-off).
+FINAL_WINDOW = 3.0
+REVERSAL_MIN_STEP = 1e-6
 
 
 def _matching(records: Iterable[dict], task: str, controller: str, against) -> list[dict]:
@@ -147,6 +153,27 @@ def picture_fragment(record: dict, rows: Sequence[dict], camera: str | None) -> 
     )
 
 
+def final_motion(rows: Sequence[dict], seconds: float = FINAL_WINDOW) -> dict:
+    """What the hand did in the last `seconds` [s] of control, from the trace's `rows`:
+    `travelled` [m] (path length), `net` [m] (from the window's first position to its
+    last), `reversals` [-] (the fraction of steps whose displacement turns by more than
+    120 degrees from the step before) and `hand_force` [F_max] (the leading sensor's mean)."""
+    control = [row for row in rows if row["phase"] == "control"]
+    end = float(control[-1]["time"])
+    window = [row for row in control if float(row["time"]) >= end - seconds]
+    hand = np.array([[float(row[f"hand_{axis}"]) for axis in "xyz"] for row in window])
+    steps = np.diff(hand, axis=0)
+    lengths = np.linalg.norm(steps, axis=1)
+    moving = (lengths[1:] > REVERSAL_MIN_STEP) & (lengths[:-1] > REVERSAL_MIN_STEP)
+    turn = np.sum(steps[1:] * steps[:-1], axis=1) / np.maximum(lengths[1:] * lengths[:-1], 1e-30)
+    return {
+        "travelled": float(lengths.sum()),
+        "net": float(np.linalg.norm(hand[-1] - hand[0])),
+        "reversals": float(np.mean(moving & (turn < -0.5))) if len(turn) else 0.0,
+        "hand_force": float(np.mean([float(row["hand_force"]) for row in window])),
+    }
+
+
 def _earlier_trace(record: dict, out: Path) -> dict | None:
     """The summary of an earlier trace of `record` in `out`; None when there is none."""
     try:
@@ -169,17 +196,19 @@ def trace_trial(record: dict, out: Path, *, picture: bool, camera: str | None) -
 
         result, rows, crossings = trace(record)
         summary = write_trace(out, record, result, rows, crossings)
+    with (out / "trace.csv").open(newline="") as file:
+        rows = list(csv.DictReader(file))
     entry = {
         "key": record["key"],
         "outcome": "success" if record["success"] else record["failure"],
         "sim_seconds": record["sim_seconds"],
         "reproduced": summary["reproduced"],
+        "final_motion": final_motion(rows),
         "picture": None,
     }
     if not picture:
         return entry
-    with (out / "trace.csv").open(newline="") as file:
-        fragment = picture_fragment(record, list(csv.DictReader(file)), camera)
+    fragment = picture_fragment(record, rows, camera)
     taken = out / "moment.txt"
     if (out / "moment.png").is_file() and taken.is_file() and taken.read_text() == fragment:
         return {**entry, "picture": "moment.png"}
@@ -204,15 +233,21 @@ def _readme(claim: dict, entries: dict[str, list[dict]]) -> str:
         "",
         f"Holds: no. {claim['reason']}",
         "",
-        "| cell | trial | outcome | simulated [s] | rerun reproduces the record | picture |",
-        "|---|---|---|---|---|---|",
+        f"The last {FINAL_WINDOW:g} s: the hand's path length and net displacement [m], the "
+        "fraction of steps that reverse its direction, and its mean sensed force [F_max].",
+        "",
+        "| cell | trial | outcome | simulated [s] | rerun reproduces the record | "
+        f"last {FINAL_WINDOW:g} s: travelled, net, reversals, force | picture |",
+        "|---|---|---|---|---|---|---|",
     ]
     for cell, cell_entries in entries.items():
         for entry in cell_entries:
+            motion = entry["final_motion"]
             lines.append(
                 f"| {cell} | `{entry['directory']}` | {entry['outcome']} | "
                 f"{entry['sim_seconds']:.2f} | {'yes' if entry['reproduced'] else 'no'} | "
-                f"{entry['picture'] or '-'} |"
+                f"{motion['travelled']:.2f}, {motion['net']:.3f}, {motion['reversals']:.2f}, "
+                f"{motion['hand_force']:.3f} | {entry['picture'] or '-'} |"
             )
     return "\n".join(lines) + "\n"
 

@@ -2,7 +2,13 @@
 
 import json
 
-from studies.claim_traces import _earlier_trace, against_the_paper, picture_fragment, trace_trial
+from studies.claim_traces import (
+    _earlier_trace,
+    against_the_paper,
+    final_motion,
+    picture_fragment,
+    trace_trial,
+)
 
 
 def _record(task, controller, index, failure=None, friction=0.2):
@@ -75,7 +81,10 @@ def test_the_picture_looks_at_the_hand_at_the_last_moment_unless_told_otherwise(
 def test_a_trial_traced_and_pictured_before_is_not_rerun(tmp_path):
     record = {**_record("jacket", "haptic", 1, "timeout"), "key": "k1", "sim_seconds": 14.0}
     (tmp_path / "trace.json").write_text(json.dumps({"record": record, "reproduced": True}))
-    (tmp_path / "trace.csv").write_text("time,hand_x,hand_y,hand_z\n14.0,0.1,0.2,0.3\n")
+    (tmp_path / "trace.csv").write_text(
+        "time,phase,hand_x,hand_y,hand_z,hand_force\n"
+        "13.99,control,0.1,0.2,0.29,0.0\n14.0,control,0.1,0.2,0.3,0.0\n"
+    )
     (tmp_path / "moment.png").write_bytes(b"png")
     rows = [{"hand_x": "0.1", "hand_y": "0.2", "hand_z": "0.3"}]
     (tmp_path / "moment.txt").write_text(picture_fragment(record, rows, None))
@@ -84,3 +93,26 @@ def test_a_trial_traced_and_pictured_before_is_not_rerun(tmp_path):
     assert entry["picture"] == "moment.png"
     assert entry["outcome"] == "timeout"
     assert _earlier_trace({**record, "key": "k2"}, tmp_path) is None
+
+
+def _rows(positions, force=0.0, start=10.0):
+    return [
+        {"time": str(start + 0.01 * k), "phase": "control", "hand_x": str(x), "hand_y": "0",
+         "hand_z": "0", "hand_force": str(force)}
+        for k, x in enumerate(positions)
+    ]  # fmt: skip
+
+
+def test_the_final_motion_tells_oscillation_from_standing_and_moving():
+    settling = [{**row, "phase": "settle"} for row in _rows([5.0, -5.0], start=0.0)]
+    oscillating = final_motion(settling + _rows([0.0, 0.01] * 200, force=0.02))
+    assert oscillating["reversals"] > 0.9
+    assert oscillating["net"] <= 0.01
+    assert oscillating["travelled"] > 2.9
+    assert abs(oscillating["hand_force"] - 0.02) < 1e-12
+    standing = final_motion(_rows([0.0] * 400))
+    assert standing["travelled"] == 0.0 and standing["reversals"] == 0.0
+    moving = final_motion(_rows([0.001 * k for k in range(400)]))
+    assert moving["reversals"] == 0.0
+    assert abs(moving["net"] - moving["travelled"]) < 1e-9
+    assert abs(moving["net"] - 0.3) < 1e-9
