@@ -25,7 +25,8 @@ import numpy as np
 from diagrams.evaluation.spec import BatchError
 
 
-def _record(records: Path, key: str) -> dict:
+def find_record(records: Path, key: str) -> dict:
+    """The record of `key` in the batch directory `records`."""
     with (records / "trials.jsonl").open() as file:
         for line in file:
             record = json.loads(line)
@@ -79,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.every > 0.0:
         parser.error("--every must be positive")
     try:
-        record = _record(args.records, args.key)
+        record = find_record(args.records, args.key)
     except (BatchError, OSError) as error:
         parser.error(str(error))
     rows, result = hold_loads(record, args.every)
