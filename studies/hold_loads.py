@@ -8,12 +8,11 @@ the garment carries. This rerun logs both, every `--every` seconds [s] of simula
 `summed_sensed_force` [F_max], the magnitude of the vector sum of all sensors' forces;
 and, for each pinned hold in the garment's order (`Garment.pinned_holds`), `hold_<name>`
 [N], the magnitude of the force it exerts on the cloth. The rerun must reproduce the
-record (its outcome is checked).
+record in every outcome field.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import sys
@@ -22,17 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.evaluation.spec import BatchError
-
-
-def find_record(records: Path, key: str) -> dict:
-    """The record of `key` in the batch directory `records`."""
-    with (records / "trials.jsonl").open() as file:
-        for line in file:
-            record = json.loads(line)
-            if record["key"] == key:
-                return record
-    raise BatchError(f"no record with key {key!r} in {records / 'trials.jsonl'}")
+from studies.rerun import parsed_record, record_parser, reproduces
 
 
 def hold_loads(record: dict, every: float) -> tuple[list[dict], dict]:
@@ -71,25 +60,20 @@ def hold_loads(record: dict, every: float) -> tuple[list[dict], dict]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--records", type=Path, required=True, help="a batch's directory")
-    parser.add_argument("--key", required=True, help="the trial's key in trials.jsonl")
+    parser = record_parser(__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="the CSV to write")
     parser.add_argument("--every", type=float, default=0.05, help="logging period [s]")
     args = parser.parse_args(argv)
     if not args.every > 0.0:
         parser.error("--every must be positive")
-    try:
-        record = find_record(args.records, args.key)
-    except (BatchError, OSError) as error:
-        parser.error(str(error))
+    record = parsed_record(parser, args)
     rows, result = hold_loads(record, args.every)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with args.out.open("w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    reproduced = (result["success"], result["failure"]) == (record["success"], record["failure"])
+    reproduced = reproduces(record, result)
     print(json.dumps({"out": str(args.out), "rows": len(rows), "reproduced": reproduced}))
     return 0 if reproduced else 1
 

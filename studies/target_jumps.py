@@ -6,21 +6,19 @@ The guide path gives the leading sensor a target each control step. A target tha
 more than `--jump` [m] from one step to the next has jumped: once, where the path's choice
 of point changes for good, but many times where it alternates between points on either side
 of a loop. Prints one JSON line: the trial, the rerun's outcome and whether it reproduces
-the record, the control steps, the jumps, and the first and last jump times [s].
+the record in every outcome field, the control steps, the jumps, and the first and last
+jump times [s].
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
-from diagrams.evaluation.spec import BatchError
-from studies.hold_loads import find_record
+from studies.rerun import parsed_record, record_parser, reproduces
 
 
 def target_jumps(record: dict, jump: float) -> tuple[int, list[float], dict]:
@@ -32,39 +30,34 @@ def target_jumps(record: dict, jump: float) -> tuple[int, list[float], dict]:
 
     scenario = spec_scenario(record_spec(record))
     control_start = scenario.timing.settle + scenario.timing.interpolation
-    previous: list[np.ndarray] = []
+    previous: np.ndarray | None = None
     times: list[float] = []
     steps = 0
 
     def observe(diagram, context) -> None:
-        nonlocal steps
+        nonlocal previous, steps
         if context.get_time() < control_start:
             return
         target = np.array(diagram.GetOutputPort("leading_target").Eval(context))
-        if previous:
+        if previous is not None:
             steps += 1
-            if np.linalg.norm(target - previous[0]) > jump:
+            if np.linalg.norm(target - previous) > jump:
                 times.append(round(context.get_time(), 6))
-        previous[:] = [target]
+        previous = target
 
     result = run_trial(scenario, observer=observe).to_dict()
     return steps, times, result
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--records", type=Path, required=True, help="a batch's directory")
-    parser.add_argument("--key", required=True, help="the trial's key in trials.jsonl")
+    parser = record_parser(__doc__.splitlines()[0])
     parser.add_argument("--jump", type=float, default=0.05, help="a jump is longer [m]")
     args = parser.parse_args(argv)
     if not args.jump > 0.0:
         parser.error("--jump must be positive")
-    try:
-        record = find_record(args.records, args.key)
-    except (BatchError, OSError) as error:
-        parser.error(str(error))
+    record = parsed_record(parser, args)
     steps, times, result = target_jumps(record, args.jump)
-    reproduced = (result["success"], result["failure"]) == (record["success"], record["failure"])
+    reproduced = reproduces(record, result)
     print(
         json.dumps(
             {
