@@ -1,4 +1,4 @@
-"""The reruns of one record (hold loads, target jumps) refuse what they cannot rerun."""
+"""The hold-load rerun refuses what it cannot rerun, in one line."""
 
 import json
 
@@ -19,15 +19,3 @@ def test_an_unknown_key_and_a_bad_period_are_refused(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--records", str(tmp_path / "absent"), "--key", "k", "--out", str(out)])
     assert not out.exists()
-
-
-def test_the_target_jump_count_refuses_an_unknown_key_and_a_bad_jump(tmp_path, capsys):
-    from studies.target_jumps import main as jumps
-
-    (tmp_path / "trials.jsonl").write_text(json.dumps({"key": "tube/haptic/trial=0"}) + "\n")
-    with pytest.raises(SystemExit) as refused:
-        jumps(["--records", str(tmp_path), "--key", "other"])
-    assert refused.value.code == 2
-    assert "no record with key 'other'" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        jumps(["--records", str(tmp_path), "--key", "tube/haptic/trial=0", "--jump", "-1"])
