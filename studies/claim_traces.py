@@ -10,8 +10,9 @@ direction, lowest trial indices first:
   successes;
 - C4 (Table I): the tube's Baseline 2 successes and proposed failures, the shorts' Baseline 2
   failures;
-- C5 (the friction sweep at friction >= 0.5): Baseline 1's failures other than damage and
-  the proposed controller's failures by damage;
+- C5 (the friction sweep at friction >= 0.5, highest friction first): Baseline 1's trials
+  that end other than by damage (successes included) and the proposed controller's trials
+  that end other than by a stall or timeout (successes included);
 - C6 (Table I and the friction sweep): Baseline 2's trials that tore (`torn`, `overforce`).
 
 Each trial is rerun from its record twice: with the tracer of `diagrams/evaluation/trace.py`
@@ -40,6 +41,7 @@ import numpy as np
 from diagrams.evaluation.claims import (
     DAMAGE_FAILURES,
     HIGH_FRICTION,
+    STALL_FAILURES,
     TEAR_FAILURES,
     WIDE_MARGIN_CLAIMS,
     claims_of_records,
@@ -60,15 +62,20 @@ FINAL_WINDOW = 3.0
 REVERSAL_MIN_STEP = 1e-6
 
 
-def _matching(records: Iterable[dict], task: str, controller: str, against) -> list[dict]:
-    """`records` of `task` and `controller` for which `against(record)` holds, by trial
-    index."""
+def _matching(
+    records: Iterable[dict], task: str, controller: str, against, *, friction_sign: float = 1.0
+) -> list[dict]:
+    """`records` of `task` and `controller` for which `against(record)` holds, by friction
+    (ascending, or descending with `friction_sign` -1), then trial index."""
     chosen = [
         record
         for record in records
         if record["task"] == task and record["controller"] == controller and against(record)
     ]
-    return sorted(chosen, key=lambda record: (record.get("friction") or 0.0, record["trial_index"]))
+    return sorted(
+        chosen,
+        key=lambda record: (friction_sign * (record.get("friction") or 0.0), record["trial_index"]),
+    )
 
 
 def _failed(record: dict) -> bool:
@@ -97,15 +104,26 @@ def against_the_paper(
         add("shorts/penalty", _matching(table1, "shorts", "penalty", _failed))
     elif claim_id == "C5" and friction is not None:
         high = [r for r in friction if r["friction"] is not None and r["friction"] >= HIGH_FRICTION]
+        # The claim is about high friction, so the top of the range is its hardest test.
         add(
             "tube/linear",
             _matching(
-                high, "tube", "linear", lambda r: _failed(r) and r["failure"] not in DAMAGE_FAILURES
+                high,
+                "tube",
+                "linear",
+                lambda r: r["failure"] not in DAMAGE_FAILURES,
+                friction_sign=-1.0,
             ),
         )
         add(
             "tube/haptic",
-            _matching(high, "tube", "haptic", lambda r: r["failure"] in DAMAGE_FAILURES),
+            _matching(
+                high,
+                "tube",
+                "haptic",
+                lambda r: r["failure"] not in STALL_FAILURES,
+                friction_sign=-1.0,
+            ),
         )
     elif claim_id == "C6":
         for batch in (table1, friction or []):

@@ -40,17 +40,20 @@ def test_a_wide_margin_claim_picks_proposed_failures_and_baseline_1_successes():
     }
 
 
-def test_the_high_friction_claim_looks_above_half_friction_only():
+def test_the_high_friction_claim_looks_above_half_friction_only_highest_first():
     friction = [
         _record("tube", "linear", 0, "stalled", friction=0.2),
         _record("tube", "linear", 1, "stalled", friction=0.6),
         _record("tube", "linear", 2, "torn", friction=0.6),
+        _record("tube", "linear", 3, None, friction=0.9),
         _record("tube", "haptic", 3, "torn", friction=0.8),
         _record("tube", "haptic", 4, "stalled", friction=0.8),
+        _record("tube", "haptic", 5, None, friction=0.6),
+        _record("tube", "haptic", 6, "timeout", friction=1.0),
     ]
     assert _indices(against_the_paper("C5", [], friction)) == {
-        "tube/linear": [1],
-        "tube/haptic": [3],
+        "tube/linear": [3, 1],
+        "tube/haptic": [3, 5],
     }
     assert against_the_paper("C5", [], None) == {}
 
