@@ -1,5 +1,5 @@
-"""The plot of a sweep: success rate against the swept value per controller, and the
-fraction of trials ending in each outcome."""
+"""The plot of a sweep: success rate against the swept value per controller, the largest
+sensed force against F_max, and the fraction of trials ending in each outcome."""
 
 from __future__ import annotations
 
@@ -32,7 +32,9 @@ _CONTROLLER_STYLES = {
 
 def plot_sweep(cells: Sequence[dict], path: Path) -> None:
     """PNG of one task's sweep (`stats.summarize` cells): SR against the swept value per
-    controller (Wilson 95% bands) on top; below, for each controller, the fraction of
+    controller (Wilson 95% bands) on top; in the middle, the trials' largest sensed force
+    [F_max] (median, and a band up to the 95th percentile; log scale, F_max drawn), so that
+    a flat SR shows how far it is from damage; below, for each controller, the fraction of
     trials ending in each outcome. Values that are not all numbers are spaced evenly and
     labelled."""
     import matplotlib
@@ -46,9 +48,10 @@ def plot_sweep(cells: Sequence[dict], path: Path) -> None:
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
     position = {repr(v): (v if numeric else index) for index, v in enumerate(values)}
     label = "friction coefficient" if field == FRICTION_FIELD else field
-    figure = plt.figure(figsize=(4.0 * max(len(controllers), 2), 7.0), layout="constrained")
-    grid = figure.add_gridspec(2, len(controllers), height_ratios=[1.4, 1.0])
+    figure = plt.figure(figsize=(4.0 * max(len(controllers), 2), 9.5), layout="constrained")
+    grid = figure.add_gridspec(3, len(controllers), height_ratios=[1.4, 0.9, 1.0])
     top = figure.add_subplot(grid[0, :])
+    middle = figure.add_subplot(grid[1, :], sharex=top)
     for index, controller in enumerate(controllers):
         series = sorted(
             (cell for cell in cells if cell["controller"] == controller),
@@ -73,7 +76,27 @@ def plot_sweep(cells: Sequence[dict], path: Path) -> None:
             alpha=0.15,
             linewidth=0,
         )
-        bottom = figure.add_subplot(grid[1, index], sharex=top)
+        forced = [cell for cell in series if cell["max_normalized_force_median"] is not None]
+        if forced:
+            force_abscissae = [position[repr(cell["sweep_value"])] for cell in forced]
+            middle.plot(
+                force_abscissae,
+                [cell["max_normalized_force_median"] for cell in forced],
+                color=colour,
+                marker=marker,
+                linestyle=line,
+                markersize=size,
+                label=controller_name(controller),
+            )
+            middle.fill_between(
+                force_abscissae,
+                [cell["max_normalized_force_median"] for cell in forced],
+                [cell["max_normalized_force_p95"] for cell in forced],
+                color=colour,
+                alpha=0.15,
+                linewidth=0,
+            )
+        bottom = figure.add_subplot(grid[2, index], sharex=top)
         outcomes = ["success"] + [
             cause for cause in FAILURE_CAUSES if any(cell["failures"].get(cause) for cell in series)
         ]
@@ -117,5 +140,22 @@ def plot_sweep(cells: Sequence[dict], path: Path) -> None:
     top.set_ylim(-3, 103)
     top.grid(alpha=0.3)
     top.legend(loc="lower left")
+    middle.axhline(1.0, color="black", linewidth=1.0, linestyle="--", label="F_max")
+    middle.set_yscale("log")
+    lowest = min(
+        (
+            cell["max_normalized_force_median"]
+            for cell in cells
+            if cell["max_normalized_force_median"]
+        ),
+        default=1e-3,
+    )
+    middle.set_ylim(min(lowest / 2.0, 0.1), 2.0)
+    middle.set_ylabel("largest sensed force [F_max]")
+    middle.set_title(
+        "largest sensed force per trial: median, band to the 95th percentile", fontsize=10
+    )
+    middle.grid(alpha=0.3, which="both")
+    middle.legend(loc="center left", fontsize=8)
     figure.savefig(path, dpi=120)
     plt.close(figure)
