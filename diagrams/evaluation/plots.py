@@ -30,6 +30,16 @@ _CONTROLLER_STYLES = {
 }
 
 
+def _line_with_band(axes, abscissae, values, low, high, style, label) -> None:
+    """One controller's line on `axes` with its band from `low` to `high`, in its `style`
+    (colour, marker, line style, marker size)."""
+    colour, marker, line, size = style
+    axes.plot(
+        abscissae, values, color=colour, marker=marker, linestyle=line, markersize=size, label=label
+    )
+    axes.fill_between(abscissae, low, high, color=colour, alpha=0.15, linewidth=0)
+
+
 def plot_sweep(cells: Sequence[dict], path: Path) -> None:
     """PNG of one task's sweep (`stats.summarize` cells): SR against the swept value per
     controller (Wilson 95% bands) on top; in the middle, the trials' largest sensed force
@@ -59,42 +69,26 @@ def plot_sweep(cells: Sequence[dict], path: Path) -> None:
         )
         abscissae = [position[repr(cell["sweep_value"])] for cell in series]
         colour, marker, line, size = _CONTROLLER_STYLES.get(controller, (f"C{index}", "o", "-", 6))
-        top.plot(
+        _line_with_band(
+            top,
             abscissae,
             [100 * cell["success_rate"] for cell in series],
-            color=colour,
-            marker=marker,
-            linestyle=line,
-            markersize=size,
-            label=controller_name(controller),
-        )
-        top.fill_between(
-            abscissae,
             [100 * cell["success_rate_ci95"][0] for cell in series],
             [100 * cell["success_rate_ci95"][1] for cell in series],
-            color=colour,
-            alpha=0.15,
-            linewidth=0,
+            (colour, marker, line, size),
+            controller_name(controller),
         )
         forced = [cell for cell in series if cell["max_normalized_force_median"] is not None]
         if forced:
-            force_abscissae = [position[repr(cell["sweep_value"])] for cell in forced]
-            middle.plot(
-                force_abscissae,
-                [cell["max_normalized_force_median"] for cell in forced],
-                color=colour,
-                marker=marker,
-                linestyle=line,
-                markersize=size,
-                label=controller_name(controller),
-            )
-            middle.fill_between(
-                force_abscissae,
-                [cell["max_normalized_force_median"] for cell in forced],
+            medians = [cell["max_normalized_force_median"] for cell in forced]
+            _line_with_band(
+                middle,
+                [position[repr(cell["sweep_value"])] for cell in forced],
+                medians,
+                medians,
                 [cell["max_normalized_force_p95"] for cell in forced],
-                color=colour,
-                alpha=0.15,
-                linewidth=0,
+                (colour, marker, line, size),
+                controller_name(controller),
             )
         bottom = figure.add_subplot(grid[2, index], sharex=top)
         outcomes = ["success"] + [
