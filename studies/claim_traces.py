@@ -171,12 +171,15 @@ def picture_fragment(record: dict, rows: Sequence[dict], camera: str | None) -> 
     )
 
 
-def final_motion(rows: Sequence[dict], seconds: float = FINAL_WINDOW) -> dict:
+def final_motion(rows: Sequence[dict], seconds: float = FINAL_WINDOW) -> dict | None:
     """What the hand did in the last `seconds` [s] of control, from the trace's `rows`:
     `travelled` [m] (path length), `net` [m] (from the window's first position to its
     last), `reversals` [-] (the fraction of steps whose displacement turns by more than
-    120 degrees from the step before) and `hand_force` [F_max] (the leading sensor's mean)."""
+    120 degrees from the step before) and `hand_force` [F_max] (the leading sensor's mean);
+    None for a trial that ended before control began."""
     control = [row for row in rows if row["phase"] == "control"]
+    if not control:
+        return None
     end = float(control[-1]["time"])
     window = [row for row in control if float(row["time"]) >= end - seconds]
     hand = np.array([[float(row[f"hand_{axis}"]) for axis in "xyz"] for row in window])
@@ -261,11 +264,16 @@ def _readme(claim: dict, entries: dict[str, list[dict]]) -> str:
     for cell, cell_entries in entries.items():
         for entry in cell_entries:
             motion = entry["final_motion"]
+            last = (
+                "ended before control"
+                if motion is None
+                else f"{motion['travelled']:.2f}, {motion['net']:.3f}, "
+                f"{motion['reversals']:.2f}, {motion['hand_force']:.3f}"
+            )
             lines.append(
                 f"| {cell} | `{entry['directory']}` | {entry['outcome']} | "
                 f"{entry['sim_seconds']:.2f} | {'yes' if entry['reproduced'] else 'no'} | "
-                f"{motion['travelled']:.2f}, {motion['net']:.3f}, {motion['reversals']:.2f}, "
-                f"{motion['hand_force']:.3f} | {entry['picture'] or '-'} |"
+                f"{last} | {entry['picture'] or '-'} |"
             )
     return "\n".join(lines) + "\n"
 

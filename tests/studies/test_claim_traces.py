@@ -119,3 +119,8 @@ def test_the_final_motion_tells_oscillation_from_standing_and_moving():
     assert moving["reversals"] == 0.0
     assert abs(moving["net"] - moving["travelled"]) < 1e-9
     assert abs(moving["net"] - 0.3) < 1e-9
+
+
+def test_a_trial_that_ended_before_control_has_no_final_motion():
+    interpolating = [{**row, "phase": "interpolation"} for row in _rows([0.0, 0.01], start=2.0)]
+    assert final_motion(interpolating) is None
