@@ -9,8 +9,10 @@ cloth solver's criterion (b)).
 
 `python diagrams/report.py DIR --claims` evaluates the paper's six claims on the protocol
 directory DIR (its `table1/` and `friction/` batches, `diagrams/evaluation/claims.py`) and
-prints them as a markdown table, then F_max's property check on its Table I, then the
-claims as a JSON list, one object per claim.
+prints them as a markdown table, then F_max's property check on its Table I, then, where
+DIR has them, Table I's outcomes and contrasts under the policy seeds of `seeds12/` and
+the F_max scales of `f_max_sensitivity/`, each beside Table I's own, then the claims as a
+JSON list, one object per claim.
 
 The library is `diagrams/evaluation/`.
 """
@@ -22,7 +24,17 @@ import json
 import sys
 from collections.abc import Sequence
 
-from diagrams.evaluation.claims import claims_of_records, f_max_property_check, load_protocol
+from diagrams.evaluation.claims import (
+    F_MAX_SENSITIVITY_DIR,
+    SEEDS_DIR,
+    claims_of_records,
+    f_max_property_check,
+    f_max_scale_of,
+    load_batch,
+    load_protocol,
+    policy_seed_of,
+    setting_rows,
+)
 from diagrams.evaluation.journal import read_records
 from diagrams.evaluation.markdown import (
     claims_markdown,
@@ -30,18 +42,26 @@ from diagrams.evaluation.markdown import (
     property_check_markdown,
     replication_markdown,
     robustness_markdown,
+    setting_markdown,
 )
 from diagrams.evaluation.spec import BatchError
 from diagrams.evaluation.stats import replication_counts, trial_identity
 
 
 def print_claims(protocol_dir: str) -> None:
-    """The claims of `protocol_dir` and F_max's property check on its Table I as markdown
-    tables, then the claims as JSON."""
+    """The claims of `protocol_dir`, F_max's property check on its Table I and Table I
+    under its other settings as markdown tables, then the claims as JSON."""
     table1, friction = load_protocol(protocol_dir)
     claims = claims_of_records(table1, friction)
     print(claims_markdown(claims))
     print(property_check_markdown(f_max_property_check(table1)))
+    for batch, setting, setting_of, default in (
+        (SEEDS_DIR, "Policy seed", policy_seed_of, 0),
+        (F_MAX_SENSITIVITY_DIR, "F_max scale", f_max_scale_of, 1.0),
+    ):
+        records = load_batch(protocol_dir, batch)
+        if records:
+            print(setting_markdown(setting_rows(table1, records, setting_of, default), setting))
     print(json.dumps(claims, indent=2))
 
 

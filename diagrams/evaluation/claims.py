@@ -27,6 +27,12 @@ The rules:
 - C6: Baseline 2 never tears: holds where Baseline 2 has no `torn` or `overforce` trial in
   table1 and friction together.
 
+How far Table I's outcomes stand under other settings (`setting_rows`): per task and
+setting, each controller's successes and failures and the paired contrasts, over the trial
+indices that the other setting's batch ran (Table I gives the default setting over the
+same indices): the policy seeds of `seeds12/` beside Table I's seed 0, and the F_max scales
+of `f_max_sensitivity/` beside Table I's scale 1.
+
 F_max's property check (`f_max_property_check`), on Table I: per task, at most 5% of the
 damage events (`torn`, `pulled_free`) happen while the largest sensed force so far is below
 F_max; beside it, the fraction of trials whose sensed force passed F_max. A damage event
@@ -52,6 +58,11 @@ from diagrams.evaluation.stats import paired_contrasts
 
 TABLE1_DIR = "table1"
 FRICTION_DIR = "friction"
+# Table I's tasks and controllers under other settings: the sphere policies' training seeds
+# 1 and 2 (`--policy-seeds 1,2`), and F_max scaled (`--sweep f_max_scale=...`).
+SEEDS_DIR = "seeds12"
+F_MAX_SENSITIVITY_DIR = "f_max_sensitivity"
+F_MAX_SCALE_FIELD = "f_max_scale"
 SIGNIFICANCE = 0.05
 # C1-C3: the least difference of the success rates that is a wide margin [-].
 WIDE_MARGIN = 0.5
@@ -99,6 +110,13 @@ def _claim_records(batch_dir: Path) -> list[dict]:
     return records
 
 
+def load_batch(protocol_dir: Path | str, name: str) -> list[dict] | None:
+    """The records of `protocol_dir`'s batch `name`; None where it has no journal yet.
+    Raises BatchError where a record lacks a field of `CLAIM_FIELDS`."""
+    batch_dir = Path(protocol_dir) / name
+    return _claim_records(batch_dir) if (batch_dir / TRIALS_FILE).is_file() else None
+
+
 def load_protocol(protocol_dir: Path | str) -> tuple[list[dict], list[dict] | None]:
     """The records of `protocol_dir`'s `table1/` and of its `friction/` (None where that
     batch has no journal yet). Raises BatchError where there is no `table1/` or a record
@@ -106,9 +124,7 @@ def load_protocol(protocol_dir: Path | str) -> tuple[list[dict], list[dict] | No
     protocol_dir = Path(protocol_dir)
     if not (protocol_dir / TABLE1_DIR).is_dir():
         raise BatchError(f"{protocol_dir} has no {TABLE1_DIR}/ directory")
-    friction_dir = protocol_dir / FRICTION_DIR
-    friction = _claim_records(friction_dir) if (friction_dir / TRIALS_FILE).is_file() else None
-    return _claim_records(protocol_dir / TABLE1_DIR), friction
+    return _claim_records(protocol_dir / TABLE1_DIR), load_batch(protocol_dir, FRICTION_DIR)
 
 
 def evaluate_claims(protocol_dir: Path | str) -> list[dict]:
@@ -280,3 +296,61 @@ def f_max_property_check(table1: Sequence[dict]) -> list[dict]:
             }
         )
     return checks
+
+
+def policy_seed_of(record: dict) -> int | None:
+    """A record's sphere-policy training seed (None for Baseline 1, which has no policy)."""
+    return record["policy_seed"]
+
+
+def f_max_scale_of(record: dict) -> float | None:
+    """A record's F_max scale: its swept value in an `f_max_scale` sweep, else None."""
+    return record.get("sweep_value") if record.get("sweep_field") == F_MAX_SCALE_FIELD else None
+
+
+def setting_rows(table1: Sequence[dict], other: Sequence[dict], setting_of, default) -> list[dict]:
+    """Per task (Table I's order) and setting, Table I's `default` setting first, then
+    those of `other` in order: `task`, `setting`, `trials` (the trial indices of the task
+    that `other` ran), per controller `{successes, trials, failures}` (a Counter of the
+    failures) in `controllers`, and the paired contrasts of the proposed controller
+    against each baseline in `contrasts` (`stats.paired_contrasts`, None without shared
+    trials). `setting_of(record)` is a record's setting; a record of `other` whose setting
+    is None (Baseline 1 under a policy seed) belongs to every setting."""
+    rows = []
+    for task in dict.fromkeys(record["task"] for record in table1):
+        task_other = [record for record in other if record["task"] == task]
+        indices = {record["trial_index"] for record in task_other}
+        if not indices:
+            continue
+        values = sorted({setting_of(r) for r in task_other} - {None, default})
+        for value in [default, *values]:
+            if value == default:
+                records = [r for r in table1 if r["task"] == task and r["trial_index"] in indices]
+            else:
+                records = [r for r in task_other if setting_of(r) in (value, None)]
+            rows.append(
+                {
+                    "task": task,
+                    "setting": value,
+                    "trials": len(indices),
+                    "controllers": _controller_counts(records),
+                    "contrasts": {
+                        baseline: paired_contrasts(records, baseline, task=task)
+                        for baseline in ("linear", "penalty")
+                    },
+                }
+            )
+    return rows
+
+
+def _controller_counts(records: Sequence[dict]) -> dict:
+    counts: dict[str, dict] = {}
+    for record in records:
+        cell = counts.setdefault(
+            record["controller"], {"successes": 0, "trials": 0, "failures": Counter()}
+        )
+        cell["trials"] += 1
+        cell["successes"] += bool(record["success"])
+        if not record["success"]:
+            cell["failures"][record["failure"]] += 1
+    return counts

@@ -317,6 +317,44 @@ def claims_markdown(claims: Sequence[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def setting_markdown(rows: Sequence[dict], setting: str) -> str:
+    """A table of Table I's outcomes under other settings (`claims.setting_rows`): a row
+    per task and value of `setting` (the column's name), each controller's successes of its
+    trials with the failures, and the paired contrasts."""
+    controllers = ("haptic", "linear", "penalty")
+    lines = _header(
+        [
+            "Task",
+            setting,
+            *(controller_name(c) for c in controllers),
+            *(f"Proposed - {controller_name(c)}" for c in controllers[1:]),
+        ]
+    )
+    for row in rows:
+        cells = []
+        for controller in controllers:
+            cell = row["controllers"].get(controller)
+            if cell is None:
+                cells.append("-")
+                continue
+            failures = ", ".join(f"{n} {cause}" for cause, n in cell["failures"].most_common())
+            cells.append(
+                f"{cell['successes']} / {cell['trials']}" + (f" ({failures})" if failures else "")
+            )
+        contrasts = [row["contrasts"][c] for c in controllers[1:]]
+        lines.append(
+            _row(
+                [
+                    task_name(row["task"]),
+                    value_text(row["setting"]),
+                    *cells,
+                    *("-" if c is None else contrast_text(c) for c in contrasts),
+                ]
+            )
+        )
+    return "\n".join(lines) + "\n"
+
+
 def property_check_markdown(checks: Sequence[dict]) -> str:
     """A table of F_max's property check (`claims.f_max_property_check`): per task, the
     damage events below F_max, whether the check holds, and the trials over F_max."""

@@ -5,7 +5,13 @@ import json
 import pytest
 from scipy.stats import binomtest
 
-from diagrams.evaluation.claims import evaluate_claims, f_max_property_check
+from diagrams.evaluation.claims import (
+    evaluate_claims,
+    f_max_property_check,
+    f_max_scale_of,
+    policy_seed_of,
+    setting_rows,
+)
 from diagrams.evaluation.spec import BatchError
 from diagrams.report import main
 from tests.diagrams.evaluation.fake_trials import outcome_record
@@ -208,7 +214,8 @@ def _split_output(output):
         [[cell.strip() for cell in line.strip("|").split("|")] for line in table.splitlines()[2:]]
         for table in output[:start].strip().split("\n\n")
     ]
-    claims_rows, check_rows = tables
+    claims_rows, check_rows, *setting_tables = tables
+    assert not setting_tables
     return claims_rows, check_rows, json.loads(output[start:])
 
 
@@ -288,3 +295,60 @@ def test_claims_with_a_contrast_short_of_significance_are_written_as_json(tmp_pa
     claims = evaluate_claims(root)
     assert claims[0]["holds"] is False
     assert json.loads(json.dumps(claims)) == claims
+
+
+def _seed_records(seed, outcomes):
+    """Jacket records of trial indices 0 .. len-1 under policy seed `seed`: `outcomes`
+    maps each controller to its failures (None for a success); Baseline 1 has no seed."""
+    return [
+        {**record, "policy_seed": None if controller == "linear" else seed}
+        for controller, failures in outcomes.items()
+        for record in _cell("jacket", controller, failures)
+    ]
+
+
+def test_setting_rows_put_table1_over_the_same_trials_beside_each_policy_seed():
+    table1 = _seed_records(0, {"haptic": [None] * 20, "linear": ["torn"] * 20})
+    seeds = _seed_records(1, {"haptic": ["timeout"] * 4, "linear": ["torn", None, None, None]})
+    seeds += _seed_records(2, {"haptic": [None] * 4})
+    dut = setting_rows(table1, seeds, policy_seed_of, 0)
+    assert [(row["setting"], row["trials"]) for row in dut] == [(0, 4), (1, 4), (2, 4)]
+    table1_row, seed1, seed2 = (row["controllers"] for row in dut)
+    assert table1_row["haptic"]["successes"] == 4 and table1_row["haptic"]["trials"] == 4
+    assert seed1["haptic"]["failures"] == {"timeout": 4}
+    # Baseline 1 has no policy: its records of the seeds' batch stand beside every seed.
+    assert seed1["linear"] == seed2["linear"]
+    assert seed2["linear"]["successes"] == 3 and seed2["linear"]["failures"] == {"torn": 1}
+    assert dut[1]["contrasts"]["linear"]["baseline_only"] == 3
+    assert dut[2]["contrasts"]["linear"]["proposed_only"] == 1
+    assert dut[0]["contrasts"]["penalty"] is None
+
+
+def test_setting_rows_read_the_f_max_scale_of_a_sweep():
+    table1 = _seed_records(0, {"haptic": [None] * 20})
+    swept = [
+        {**record, "sweep_field": "f_max_scale", "sweep_value": scale}
+        for scale, failure in ((0.5, "overforce"), (2, None))
+        for record in _seed_records(0, {"haptic": [failure] * 3})
+    ]
+    dut = setting_rows(table1, swept, f_max_scale_of, 1.0)
+    assert [(row["setting"], row["controllers"]["haptic"]["successes"]) for row in dut] == [
+        (1.0, 3),
+        (0.5, 0),
+        (2, 3),
+    ]
+
+
+def test_the_report_command_prints_the_seeds_beside_table1(tmp_path, capsys):
+    root = _protocol(tmp_path, with_friction=False)
+    seeds = _seed_records(1, {"haptic": [None, "stalled"], "linear": ["torn"] * 2})
+    _write(root / "seeds12", seeds)
+    assert main([str(root), "--claims"]) == 0
+    output = capsys.readouterr().out
+    seeds_table = output[: output.index("\n[")].strip().split("\n\n")[2].splitlines()
+    assert seeds_table[0].startswith("| Task | Policy seed | Proposed |")
+    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in seeds_table[2:]]
+    assert [row[:4] for row in rows] == [
+        ["Jacket", "0", "2 / 2", "2 / 2"],
+        ["Jacket", "1", "1 / 2 (1 stalled)", "0 / 2 (2 torn)"],
+    ]
