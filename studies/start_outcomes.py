@@ -73,13 +73,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from diagrams.checks.task_checks import CHECK_FUNCTIONS, TaskStates, tshirt_check
-    from diagrams.scenarios import load_scenario
+    from diagrams.evaluation.journal import read_records
+    from diagrams.evaluation.spec import BatchError
+    from diagrams.scenarios import ScenarioError, load_scenario
 
-    scenario = load_scenario(args.task)
+    try:
+        scenario = load_scenario(args.task)
+        records = read_records(args.records)
+    except (ScenarioError, BatchError) as error:
+        parser.exit(2, f"start_outcomes: {error}\n")
     if CHECK_FUNCTIONS.get(scenario.task) is not tshirt_check:
         parser.exit(2, f"start_outcomes: {args.task} is not a T-shirt task\n")
-    with (args.records / "trials.jsonl").open() as file:
-        records = [json.loads(line) for line in file if line.strip()]
     records = [r for r in records if r["task"] == args.task and r["trial_index"] < args.trials]
     starts = _earlier_starts(args.out, args.task, args.trials)
     if starts is None:

@@ -1,4 +1,6 @@
-from studies.start_outcomes import outcomes_by_start
+import pytest
+
+from studies.start_outcomes import main, outcomes_by_start
 
 
 def _record(index, controller, failure=None):
@@ -20,3 +22,20 @@ def test_outcomes_are_counted_per_start_and_controller():
         "inside": {"haptic": {"success": 1}, "linear": {"success": 1}},
         "outside": {"haptic": {"punched_through": 2}, "linear": {"punched_through": 1}},
     }
+
+
+@pytest.mark.parametrize(
+    "task, records, named",
+    [
+        ("tshirt_m", False, "trials.jsonl"),
+        ("tube", True, "not a T-shirt task"),
+        ("no_such_task", True, "no_such_task"),
+    ],
+)
+def test_bad_input_is_refused_with_its_reason(tmp_path, capsys, task, records, named):
+    if records:
+        (tmp_path / "trials.jsonl").write_text("")
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(tmp_path), "--task", task, "--out", str(tmp_path / "out.json")])
+    assert exit_info.value.code == 2
+    assert named in capsys.readouterr().err
