@@ -96,25 +96,31 @@ def _task_by_controller(tasks, controllers, by_key: dict, describe) -> list[str]
 
 
 def table1_markdown(cells: Sequence[dict], config: dict) -> str:
-    """Table I of the paper, ours beside the paper's, then the failure causes."""
+    """Table I of the paper, ours beside the paper's (where the paper has any of the
+    batch's cells), then the failure causes."""
     tasks = unique(cell["task"] for cell in cells)
     controllers = unique(cell["controller"] for cell in cells)
     by_key = {(cell["task"], cell["controller"]): cell for cell in cells}
     frictions = sorted({friction for cell in cells for friction in cell["frictions"]})
     trials = sorted({cell["trials"] for cell in cells})
+    in_paper = any(key in PAPER_TABLE1 for key in by_key)
+    title = "Table I: success rate" if in_paper else "Success rate"
+    paper_note = " Paper: Table I of Clegg et al. (friction 0.2, 100 trials per cell)."
     lines = [
-        "# Table I: success rate (SR) and time to completion (TC)",
+        f"# {title} (SR) and time to completion (TC)",
         "",
         f"Friction {', '.join(f'{f:g}' for f in frictions) or 'of the scenarios'}; "
         f"{'/'.join(map(str, trials))} trials per cell; batch seed {config.get('seed', '?')}. "
-        "SR [Wilson 95% interval, %]; TC: mean over the successful trials. "
-        "Paper: Table I of Clegg et al. (friction 0.2, 100 trials per cell).",
+        "SR [Wilson 95% interval, %]; TC: mean over the successful trials."
+        + (paper_note if in_paper else ""),
         "",
     ]
     columns = ["Task"]
     for controller in controllers:
         name = controller_name(controller)
-        columns += [f"{name} SR", f"{name} TC", f"{name} paper SR / TC"]
+        columns += [f"{name} SR", f"{name} TC"]
+        if in_paper:
+            columns.append(f"{name} paper SR / TC")
     lines += _header(columns)
     for task in tasks:
         row = [task_name(task)]
@@ -124,8 +130,9 @@ def table1_markdown(cells: Sequence[dict], config: dict) -> str:
             row += [
                 _sr_with_interval(cell) if cell else "-",
                 _seconds(cell["time_to_completion_mean"]) if cell else "-",
-                f"{_percent(paper[0])} / {_seconds(paper[1])}" if paper else "-",
             ]
+            if in_paper:
+                row.append(f"{_percent(paper[0])} / {_seconds(paper[1])}" if paper else "-")
         lines.append(_row(row))
     lines += ["", "## Failure causes (number of trials)", ""]
     lines += _task_by_controller(tasks, controllers, by_key, _failure_counts)

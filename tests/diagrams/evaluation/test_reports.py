@@ -34,6 +34,18 @@ def test_table1_report_has_every_cell_the_paper_and_na(tmp_path):
     assert "`unrecorded` (24 trials): not recorded" in table
 
 
+def test_a_batch_of_tasks_outside_the_paper_has_no_paper_columns(tmp_path):
+    records = fake_records(["tshirt_m", "shorts_med"], ["haptic", "linear"], trials=2)
+    write_reports(records, tmp_path, sweep=False, config={"seed": 0})
+    table = (tmp_path / TABLE_FILE).read_text()
+    assert table.startswith("# Success rate (SR) and time to completion (TC)")
+    assert "paper" not in table.lower()
+    assert (
+        table.splitlines()[4]
+        == "| Task | Proposed SR | Proposed TC | Baseline 1 SR | Baseline 1 TC |"
+    )
+
+
 def test_friction_sweep_report_plots_and_tabulates(tmp_path):
     frictions = [0.0, 0.25, 0.5, 1.0]
     records = fake_records(["tube"], ["haptic", "linear", "penalty"], 5, FRICTION_FIELD, frictions)
