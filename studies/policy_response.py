@@ -37,19 +37,17 @@ def along_speeds(policy, length_scale: float, distances, forces) -> np.ndarray:
     straight against the motion."""
     from systems.haptic_policy import sphere_policy_observations
 
-    distances = np.asarray(distances, dtype=float)
-    forces = np.asarray(forces, dtype=float)
-    positions = np.zeros((len(distances), 3))
-    haptic_forces = np.zeros((len(distances), 3))
-    haptic_forces[:, 0] = -forces
-    rows = []
-    for distance, force in zip(distances, haptic_forces, strict=True):
-        # One sensor at a time: row 0 is the leading one, whose target is `distance` ahead.
+    speeds = []
+    for distance, force in zip(distances, forces, strict=True):
+        # One leading sensor at the origin, its target `distance` ahead along +x.
         observation = sphere_policy_observations(
-            positions[:1], force[None, :], np.array([distance, 0.0, 0.0]), length_scale
+            np.zeros((1, 3)),
+            np.array([[-force, 0.0, 0.0]]),
+            np.array([distance, 0.0, 0.0]),
+            length_scale,
         )
-        rows.append(length_scale * policy.act(observation)[0, 0])
-    return np.asarray(rows)
+        speeds.append(length_scale * policy.act(observation)[0, 0])
+    return np.asarray(speeds)
 
 
 def first_force(speeds: np.ndarray, threshold: float) -> float | None:
