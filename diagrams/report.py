@@ -11,8 +11,9 @@ cloth solver's criterion (b)).
 directory DIR (its `table1/` and `friction/` batches, `diagrams/evaluation/claims.py`) and
 prints them as a markdown table, then F_max's property check on its Table I, then, where
 DIR has them, Table I's outcomes and contrasts under the policy seeds of `seeds12/` and
-the F_max scales of `f_max_sensitivity/`, each beside Table I's own, then the claims as a
-JSON list, one object per claim.
+the F_max scales of `f_max_sensitivity/`, each beside Table I's own and followed by the
+verdicts of C1-C4 (and Baseline 2's tears) at each setting, then the claims as a JSON list,
+one object per claim.
 
 The library is `diagrams/evaluation/`.
 """
@@ -33,6 +34,7 @@ from diagrams.evaluation.claims import (
     load_batch,
     load_protocol,
     policy_seed_of,
+    setting_claims,
     setting_rows,
 )
 from diagrams.evaluation.journal import read_records
@@ -42,6 +44,7 @@ from diagrams.evaluation.markdown import (
     property_check_markdown,
     replication_markdown,
     robustness_markdown,
+    setting_claims_markdown,
     setting_markdown,
 )
 from diagrams.evaluation.spec import BatchError
@@ -49,8 +52,9 @@ from diagrams.evaluation.stats import replication_counts, trial_identity
 
 
 def print_claims(protocol_dir: str) -> None:
-    """The claims of `protocol_dir`, F_max's property check on its Table I and Table I
-    under its other settings as markdown tables, then the claims as JSON."""
+    """The claims of `protocol_dir`, F_max's property check on its Table I, and Table I's
+    outcomes and claims under its other settings as markdown tables, then the claims as
+    JSON."""
     table1, friction = load_protocol(protocol_dir)
     claims = claims_of_records(table1, friction)
     print(claims_markdown(claims))
@@ -62,6 +66,8 @@ def print_claims(protocol_dir: str) -> None:
         records = load_batch(protocol_dir, batch)
         if records:
             print(setting_markdown(setting_rows(table1, records, setting_of, default), setting))
+            claims_here = setting_claims(table1, records, setting_of, default)
+            print(setting_claims_markdown(claims_here, setting))
     print(json.dumps(claims, indent=2))
 
 

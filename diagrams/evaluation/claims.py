@@ -31,7 +31,8 @@ How far Table I's outcomes stand under other settings (`setting_rows`): per task
 setting, each controller's successes and failures and the paired contrasts, over the trial
 indices that the other setting's batch ran (Table I gives the default setting over the
 same indices): the policy seeds of `seeds12/` beside Table I's seed 0, and the F_max scales
-of `f_max_sensitivity/` beside Table I's scale 1.
+of `f_max_sensitivity/` beside Table I's scale 1. `setting_claims` applies the rules of
+C1-C4, and C6's Table I half, to each setting's trials over those indices.
 
 F_max's property check (`f_max_property_check`), on Table I: per task, at most 5% of the
 damage events (`torn`, `pulled_free`) happen while the largest sensed force so far is below
@@ -308,31 +309,42 @@ def f_max_scale_of(record: dict) -> float | None:
     return record.get("sweep_value") if record.get("sweep_field") == F_MAX_SCALE_FIELD else None
 
 
-def setting_rows(table1: Sequence[dict], other: Sequence[dict], setting_of, default) -> list[dict]:
-    """Per task (Table I's order) and setting, Table I's `default` setting first, then
-    those of `other` in order: `task`, `setting`, `trials` (the trial indices of the task
-    that `other` ran), per controller `{successes, trials, failures}` (a Counter of the
-    failures) in `controllers`, and the paired contrasts of the proposed controller
-    against each baseline in `contrasts` (`stats.paired_contrasts`, None without shared
-    trials). `setting_of(record)` is a record's setting; a record of `other` whose setting
-    is None (Baseline 1 under a policy seed) belongs to every setting."""
-    rows = []
+def setting_records(
+    table1: Sequence[dict], other: Sequence[dict], setting_of, default
+) -> dict[str, dict]:
+    """Per task (Table I's order) that `other` ran, per setting (Table I's `default` first,
+    then those of `other` in order), the records of that setting over the trial indices of
+    the task that `other` ran: Table I's for `default`. `setting_of(record)` is a record's
+    setting; a record of `other` whose setting is None (Baseline 1 under a policy seed)
+    belongs to every setting."""
+    by_task = {}
     for task in dict.fromkeys(record["task"] for record in table1):
         task_other = [record for record in other if record["task"] == task]
         indices = {record["trial_index"] for record in task_other}
         if not indices:
             continue
         values = sorted({setting_of(r) for r in task_other} - {None, default})
-        for value in [default, *values]:
-            if value == default:
-                records = [r for r in table1 if r["task"] == task and r["trial_index"] in indices]
-            else:
-                records = [r for r in task_other if setting_of(r) in (value, None)]
+        by_task[task] = {
+            default: [r for r in table1 if r["task"] == task and r["trial_index"] in indices]
+        } | {value: [r for r in task_other if setting_of(r) in (value, None)] for value in values}
+    return by_task
+
+
+def setting_rows(table1: Sequence[dict], other: Sequence[dict], setting_of, default) -> list[dict]:
+    """Per task and setting of `setting_records`: `task`, `setting`, `trials` (the trial
+    indices of the task that `other` ran), per controller `{successes, trials, failures}` (a
+    Counter of the failures) in `controllers`, and the paired contrasts of the proposed
+    controller against each baseline in `contrasts` (`stats.paired_contrasts`, None without
+    shared trials)."""
+    rows = []
+    for task, settings in setting_records(table1, other, setting_of, default).items():
+        trials = len({r["trial_index"] for records in settings.values() for r in records})
+        for value, records in settings.items():
             rows.append(
                 {
                     "task": task,
                     "setting": value,
-                    "trials": len(indices),
+                    "trials": trials,
                     "controllers": _controller_counts(records),
                     "contrasts": {
                         baseline: paired_contrasts(records, baseline, task=task)
@@ -341,6 +353,31 @@ def setting_rows(table1: Sequence[dict], other: Sequence[dict], setting_of, defa
                 }
             )
     return rows
+
+
+def setting_claims(
+    table1: Sequence[dict], other: Sequence[dict], setting_of, default
+) -> list[dict]:
+    """Per setting of `setting_records` (`default` first): `setting`, the claims C1-C4 by
+    their own rules on that setting's records of every task in `claims` (a claim whose task
+    `other` did not run is not measured), and C6's Table I half on them in `penalty_tears`
+    (`_failure_counts` of Baseline 2's `torn` and `overforce`)."""
+    by_task = setting_records(table1, other, setting_of, default)
+    settings = dict.fromkeys(value for values in by_task.values() for value in values)
+    results = []
+    for value in settings:
+        records = [r for values in by_task.values() for r in values.get(value, [])]
+        claims = [
+            _wide_margin_claim(claim_id, task, records) for claim_id, task in WIDE_MARGIN_CLAIMS
+        ]
+        results.append(
+            {
+                "setting": value,
+                "claims": [*claims, _penalty_tube_and_shorts_claim(records)],
+                "penalty_tears": _failure_counts(records, "penalty", TEAR_FAILURES),
+            }
+        )
+    return results
 
 
 def _controller_counts(records: Sequence[dict]) -> dict:

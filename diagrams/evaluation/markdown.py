@@ -362,6 +362,35 @@ def setting_markdown(rows: Sequence[dict], setting: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def setting_claims_markdown(results: Sequence[dict], setting: str) -> str:
+    """A table of the claims under other settings (`claims.setting_claims`): a row per value
+    of `setting` (the column's name), whether each of C1-C4 holds with the contrasts that
+    decided it, and Baseline 2's tearing trials (C6's Table I half)."""
+    words = {True: "yes", False: "no", None: "not measured"}
+    first = results[0]["claims"] if results else []
+    lines = _header([setting, *(claim["id"] for claim in first), "Baseline 2 torn/overforce"])
+    for result in results:
+        cells = []
+        for claim in result["claims"]:
+            contrasts = [
+                f"{task_name(task)} {contrast_text(contrast)}"
+                for task, contrast in claim["evidence"].items()
+                if contrast is not None
+            ]
+            cells.append(f"{words[claim['holds']]}: {'; '.join(contrasts) or 'no trials'}")
+        tears = result["penalty_tears"]
+        lines.append(
+            _row(
+                [
+                    value_text(result["setting"]),
+                    *cells,
+                    f"{tears['of_causes']} of {tears['trials']}",
+                ]
+            )
+        )
+    return "\n".join(lines) + "\n"
+
+
 def property_check_markdown(checks: Sequence[dict]) -> str:
     """A table of F_max's property check (`claims.f_max_property_check`): per task, the
     damage events below F_max, whether the check holds, and the trials over F_max."""

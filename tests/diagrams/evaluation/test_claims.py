@@ -10,6 +10,7 @@ from diagrams.evaluation.claims import (
     f_max_property_check,
     f_max_scale_of,
     policy_seed_of,
+    setting_claims,
     setting_rows,
 )
 from diagrams.evaluation.spec import BatchError
@@ -339,6 +340,28 @@ def test_setting_rows_read_the_f_max_scale_of_a_sweep():
     ]
 
 
+def test_setting_claims_apply_each_claims_rule_to_the_trials_of_each_setting():
+    """C1 holds on Table I's jacket; at scale 2 Baseline 1 succeeds too, so C1 fails there;
+    the other claims' tasks are not run, so they are not measured; a Baseline 2 overforce at
+    scale 0.5 counts against C6's Table I half there only."""
+    table1 = _seed_records(0, {"haptic": [None] * 20, "linear": ["torn"] * 20})
+    table1 += _seed_records(0, {"penalty": [None] * 20})
+    swept = [
+        {**record, "sweep_field": "f_max_scale", "sweep_value": scale}
+        for scale, linear, penalty in ((0.5, "torn", "overforce"), (2, None, None))
+        for record in _seed_records(
+            0, {"haptic": [None] * 20, "linear": [linear] * 20, "penalty": [penalty] * 20}
+        )
+    ]
+    dut = setting_claims(table1, swept, f_max_scale_of, 1.0)
+    assert [result["setting"] for result in dut] == [1.0, 0.5, 2]
+    holds = [[claim["holds"] for claim in result["claims"]] for result in dut]
+    assert holds == [[True, None, None, None], [True, None, None, None], [False, None, None, None]]
+    assert [claim["id"] for claim in dut[0]["claims"]] == ["C1", "C2", "C3", "C4"]
+    assert [result["penalty_tears"]["of_causes"] for result in dut] == [0, 20, 0]
+    assert dut[2]["claims"][0]["evidence"]["jacket"]["baseline"] == 20
+
+
 def test_the_report_command_prints_the_seeds_beside_table1(tmp_path, capsys):
     root = _protocol(tmp_path, with_friction=False)
     seeds = _seed_records(1, {"haptic": [None, "stalled"], "linear": ["torn"] * 2})
@@ -352,3 +375,8 @@ def test_the_report_command_prints_the_seeds_beside_table1(tmp_path, capsys):
         ["Jacket", "0", "2 / 2", "2 / 2"],
         ["Jacket", "1", "1 / 2 (1 stalled)", "0 / 2 (2 torn)"],
     ]
+    claims_table = output[: output.index("\n[")].strip().split("\n\n")[3].splitlines()
+    assert claims_table[0] == "| Policy seed | C1 | C2 | C3 | C4 | Baseline 2 torn/overforce |"
+    seed1 = [cell.strip() for cell in claims_table[3].strip("|").split("|")]
+    assert seed1[0] == "1" and seed1[1].startswith("no: Jacket 1 / 0 of 2 (1, 0)")
+    assert seed1[2:5] == ["not measured: no trials"] * 3
