@@ -12,8 +12,8 @@ directory DIR (its `table1/` and `friction/` batches, `diagrams/evaluation/claim
 prints them as a markdown table, then F_max's property check on its Table I, then, where
 DIR has them, Table I's outcomes and contrasts under the policy seeds of `seeds12/` and
 the F_max scales of `f_max_sensitivity/`, each beside Table I's own and followed by the
-verdicts of C1-C4 (and Baseline 2's tears) at each setting, then the claims as a JSON list,
-one object per claim.
+verdicts of C1-C4 (and Baseline 2's tears) and F_max's property check at each setting,
+then the claims as a JSON list, one object per claim.
 
 The library is `diagrams/evaluation/`.
 """
@@ -35,6 +35,7 @@ from diagrams.evaluation.claims import (
     load_protocol,
     policy_seed_of,
     setting_claims,
+    setting_property_checks,
     setting_rows,
 )
 from diagrams.evaluation.journal import read_records
@@ -46,6 +47,7 @@ from diagrams.evaluation.markdown import (
     robustness_markdown,
     setting_claims_markdown,
     setting_markdown,
+    setting_property_check_markdown,
 )
 from diagrams.evaluation.spec import BatchError
 from diagrams.evaluation.stats import replication_counts, trial_identity
@@ -68,6 +70,8 @@ def print_claims(protocol_dir: str) -> None:
             print(setting_markdown(setting_rows(table1, records, setting_of, default), setting))
             claims_here = setting_claims(table1, records, setting_of, default)
             print(setting_claims_markdown(claims_here, setting))
+            checks = setting_property_checks(table1, records, setting_of, default)
+            print(setting_property_check_markdown(checks, setting))
     print(json.dumps(claims, indent=2))
 
 

@@ -32,7 +32,8 @@ setting, each controller's successes and failures and the paired contrasts, over
 indices that the other setting's batch ran (Table I gives the default setting over the
 same indices): the policy seeds of `seeds12/` beside Table I's seed 0, and the F_max scales
 of `f_max_sensitivity/` beside Table I's scale 1. `setting_claims` applies the rules of
-C1-C4, and C6's Table I half, to each setting's trials over those indices.
+C1-C4, and C6's Table I half, to each setting's trials over those indices, and
+`setting_property_checks` F_max's property check.
 
 F_max's property check (`f_max_property_check`), on Table I: per task, at most 5% of the
 damage events (`torn`, `pulled_free`) happen while the largest sensed force so far is below
@@ -355,6 +356,15 @@ def setting_rows(table1: Sequence[dict], other: Sequence[dict], setting_of, defa
     return rows
 
 
+def _records_by_setting(table1: Sequence[dict], other: Sequence[dict], setting_of, default) -> dict:
+    """Every task's records of `setting_records`, joined per setting (`default` first)."""
+    joined: dict = {}
+    for settings in setting_records(table1, other, setting_of, default).values():
+        for value, records in settings.items():
+            joined.setdefault(value, []).extend(records)
+    return joined
+
+
 def setting_claims(
     table1: Sequence[dict], other: Sequence[dict], setting_of, default
 ) -> list[dict]:
@@ -362,11 +372,8 @@ def setting_claims(
     their own rules on that setting's records of every task in `claims` (a claim whose task
     `other` did not run is not measured), and C6's Table I half on them in `penalty_tears`
     (`_failure_counts` of Baseline 2's `torn` and `overforce`)."""
-    by_task = setting_records(table1, other, setting_of, default)
-    settings = dict.fromkeys(value for values in by_task.values() for value in values)
     results = []
-    for value in settings:
-        records = [r for values in by_task.values() for r in values.get(value, [])]
+    for value, records in _records_by_setting(table1, other, setting_of, default).items():
         claims = [
             _wide_margin_claim(claim_id, task, records) for claim_id, task in WIDE_MARGIN_CLAIMS
         ]
@@ -378,6 +385,18 @@ def setting_claims(
             }
         )
     return results
+
+
+def setting_property_checks(
+    table1: Sequence[dict], other: Sequence[dict], setting_of, default
+) -> list[dict]:
+    """Per setting of `setting_records` (`default` first): `setting` and F_max's property
+    check on that setting's records of every task in `checks` (`f_max_property_check`;
+    under a scaled F_max, against the scaled F_max that the records are normalized by)."""
+    return [
+        {"setting": value, "checks": f_max_property_check(records)}
+        for value, records in _records_by_setting(table1, other, setting_of, default).items()
+    ]
 
 
 def _controller_counts(records: Sequence[dict]) -> dict:

@@ -391,28 +391,48 @@ def setting_claims_markdown(results: Sequence[dict], setting: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+PROPERTY_CHECK_COLUMNS = (
+    "Task",
+    "Trials",
+    "Damage events",
+    "Below F_max",
+    "Holds (at most 5%)",
+    "Over F_max",
+)
+
+
+def _property_check_cells(check: dict) -> list[str]:
+    below = (
+        "none"
+        if check["fraction"] is None
+        else f"{check['below_f_max']} ({100 * check['fraction']:.0f}%)"
+    )
+    return [
+        task_name(check["task"]),
+        str(check["trials"]),
+        str(check["damage_events"]),
+        below,
+        "yes" if check["holds"] else "no",
+        f"{100 * check['over_f_max']:.0f}%",
+    ]
+
+
 def property_check_markdown(checks: Sequence[dict]) -> str:
     """A table of F_max's property check (`claims.f_max_property_check`): per task, the
     damage events below F_max, whether the check holds, and the trials over F_max."""
-    lines = _header(
-        ["Task", "Trials", "Damage events", "Below F_max", "Holds (at most 5%)", "Over F_max"]
-    )
-    for check in checks:
-        below = (
-            "none"
-            if check["fraction"] is None
-            else f"{check['below_f_max']} ({100 * check['fraction']:.0f}%)"
-        )
-        lines.append(
-            _row(
-                [
-                    task_name(check["task"]),
-                    str(check["trials"]),
-                    str(check["damage_events"]),
-                    below,
-                    "yes" if check["holds"] else "no",
-                    f"{100 * check['over_f_max']:.0f}%",
-                ]
-            )
-        )
+    lines = _header(list(PROPERTY_CHECK_COLUMNS))
+    lines += [_row(_property_check_cells(check)) for check in checks]
+    return "\n".join(lines) + "\n"
+
+
+def setting_property_check_markdown(results: Sequence[dict], setting: str) -> str:
+    """A table of F_max's property check under other settings
+    (`claims.setting_property_checks`): `property_check_markdown`'s rows, each after the
+    value of `setting` (the first column's name)."""
+    lines = _header([setting, *PROPERTY_CHECK_COLUMNS])
+    lines += [
+        _row([value_text(result["setting"]), *_property_check_cells(check)])
+        for result in results
+        for check in result["checks"]
+    ]
     return "\n".join(lines) + "\n"

@@ -11,6 +11,7 @@ from diagrams.evaluation.claims import (
     f_max_scale_of,
     policy_seed_of,
     setting_claims,
+    setting_property_checks,
     setting_rows,
 )
 from diagrams.evaluation.spec import BatchError
@@ -362,6 +363,25 @@ def test_setting_claims_apply_each_claims_rule_to_the_trials_of_each_setting():
     assert dut[2]["claims"][0]["evidence"]["jacket"]["baseline"] == 20
 
 
+def test_setting_property_checks_count_damage_below_each_settings_f_max():
+    """A hold letting go at 0.9 of the scaled F_max fails the check at scale 2; at scale 0.5
+    the same pull passes the (smaller) F_max, and Table I's trials have no damage."""
+    table1 = _seed_records(0, {"haptic": [None] * 10})
+    swept = [
+        {**record, "sweep_field": "f_max_scale", "sweep_value": scale}
+        | {"max_normalized_force": force}
+        for scale, force in ((0.5, 1.8), (2, 0.9))
+        for record in _seed_records(0, {"haptic": ["pulled_free"] * 2})
+    ]
+    dut = setting_property_checks(table1, swept, f_max_scale_of, 1.0)
+    assert [result["setting"] for result in dut] == [1.0, 0.5, 2]
+    checks = [result["checks"][0] for result in dut]
+    assert [check["damage_events"] for check in checks] == [0, 2, 2]
+    assert [check["below_f_max"] for check in checks] == [0, 0, 2]
+    assert [check["holds"] for check in checks] == [True, True, False]
+    assert checks[1]["over_f_max"] == 1.0
+
+
 def test_the_report_command_prints_the_seeds_beside_table1(tmp_path, capsys):
     root = _protocol(tmp_path, with_friction=False)
     seeds = _seed_records(1, {"haptic": [None, "stalled"], "linear": ["torn"] * 2})
@@ -380,3 +400,9 @@ def test_the_report_command_prints_the_seeds_beside_table1(tmp_path, capsys):
     seed1 = [cell.strip() for cell in claims_table[3].strip("|").split("|")]
     assert seed1[0] == "1" and seed1[1].startswith("no: Jacket 1 / 0 of 2 (1, 0)")
     assert seed1[2:5] == ["not measured: no trials"] * 3
+    checks_table = output[: output.index("\n[")].strip().split("\n\n")[4].splitlines()
+    assert checks_table[0].startswith("| Policy seed | Task | Trials | Damage events |")
+    assert [row.split("|")[1:4] for row in checks_table[2:]] == [
+        [" 0 ", " Jacket ", " 6 "],
+        [" 1 ", " Jacket ", " 4 "],
+    ]
