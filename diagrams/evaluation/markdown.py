@@ -314,12 +314,16 @@ def contrasts_markdown(batches: dict[str, Sequence[dict]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# A claim's `holds` (`claims.evaluate_claims`) as the tables write it.
+HOLDS_WORDS = {True: "yes", False: "no", None: "not measured"}
+
+
 def claims_markdown(claims: Sequence[dict]) -> str:
     """A table of the paper's claims (`claims.evaluate_claims`): a row per claim, whether it
     holds (yes, no, or not measured where its records are missing) and why."""
     lines = _header(["Claim", "Statement", "Holds", "Reason"])
     for claim in claims:
-        holds = {True: "yes", False: "no", None: "not measured"}[claim["holds"]]
+        holds = HOLDS_WORDS[claim["holds"]]
         lines.append(_row([claim["id"], claim["claim"], holds, claim["reason"]]))
     return "\n".join(lines) + "\n"
 
@@ -366,7 +370,6 @@ def setting_claims_markdown(results: Sequence[dict], setting: str) -> str:
     """A table of the claims under other settings (`claims.setting_claims`): a row per value
     of `setting` (the column's name), whether each of C1-C4 holds with the contrasts that
     decided it, and Baseline 2's tearing trials (C6's Table I half)."""
-    words = {True: "yes", False: "no", None: "not measured"}
     first = results[0]["claims"] if results else []
     lines = _header([setting, *(claim["id"] for claim in first), "Baseline 2 torn/overforce"])
     for result in results:
@@ -377,7 +380,7 @@ def setting_claims_markdown(results: Sequence[dict], setting: str) -> str:
                 for task, contrast in claim["evidence"].items()
                 if contrast is not None
             ]
-            cells.append(f"{words[claim['holds']]}: {'; '.join(contrasts) or 'no trials'}")
+            cells.append(f"{HOLDS_WORDS[claim['holds']]}: {'; '.join(contrasts) or 'no trials'}")
         tears = result["penalty_tears"]
         lines.append(
             _row(
