@@ -96,8 +96,9 @@ def study(tasks: Sequence[str]) -> list[dict]:
         groups: dict[tuple, list[str]] = {}
         for task in tasks:
             scenario = load_scenario(task, controller=controller)
-            setting = (scenario.policy_name, scenario.control.length_scale)
-            groups.setdefault((*setting, scenario.control.lookahead), []).append(task)
+            control = scenario.control
+            key = (scenario.policy_name, control.length_scale, control.lookahead)
+            groups.setdefault(key, []).append(task)
         for (name, length_scale, lookahead), group in groups.items():
             for seed in shipped_seeds(name):
                 policy = SpherePolicy.load(policy_directory(name, seed))
